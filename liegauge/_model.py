@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels as _kern
 from .groups import so3 as SO3
 
 #: cyclic (i, j, k), indexed by k: the pair (i, j) that goes with axis k (SPEC §1)
@@ -130,15 +131,43 @@ class Model:
 
     frames: tuple = ()
 
+    #: the compiled kernel set of this model class (``liegauge.kernels``); None: no compiled path
+    _kernel_set = None
+    #: the methods whose physics the kernel set implements: a subclass that overrides one of them
+    #: has changed the physics, so it runs the generic numpy path (with a SlowPathWarning)
+    _kernel_methods: tuple = ()
+
     @property
     def kernels(self):
-        """The compiled (numba) kernels of this model (``liegauge.kernels``), or None when it has
-        none (user subclasses; SelfGravity, Coulomb, SurfaceTension, Custom potentials): then
-        ``integrators.solve`` takes the numpy path, which is the readable reference the compiled
-        code is tested against (tests/test_compiled.py)."""
-        from .kernels import kernels_for  # numba is imported on first use only
+        """The compiled (numba) kernels of this model (a ``liegauge.kernels.Kernels``: the kernel
+        set of the class and this instance's parameter vector), or None when it has none — a
+        subclass that overrides the physics, or a potential with no compiled kernel (a pure-Python
+        ``Custom``); ``integrators.solve`` then takes the generic numpy path, and a one-line
+        ``SlowPathWarning`` says why."""
+        ks = type(self)._kernel_set
+        if ks is None:
+            return None
+        why = self.slow_path_reason()
+        if why is not None:
+            if not self.__dict__.get("_slow_path_warned"):  # once per model instance
+                self.__dict__["_slow_path_warned"] = True
+                _kern.slow_path(f"{type(self).__name__} model", why)
+            return None
+        return _kern.Kernels(ks, self._kernel_params())
 
-        return kernels_for(self)
+    def slow_path_reason(self):
+        """Why this model has no compiled kernels (a sentence), or None if it has them."""
+        cls = type(self)
+        if cls._kernel_set is None:
+            return f"{cls.__name__} has no compiled kernels"
+        owner = next(c for c in cls.__mro__ if "_kernel_set" in c.__dict__)
+        for name in cls._kernel_methods:
+            if getattr(cls, name) is not getattr(owner, name):
+                return f"{cls.__name__} overrides {name} of {owner.__name__}, which its compiled kernels implement"
+        return None
+
+    def _kernel_params(self):  # pragma: no cover - abstract: classes with a _kernel_set define it
+        raise NotImplementedError
 
     def orthogonality_defect(self, y):
         """max over the frames of ‖RᵗR - I‖_F (SPEC §7)."""
@@ -148,21 +177,6 @@ class Model:
     def exp_act(self, u, y):
         """``exp(u) · y`` for an algebra element u of ``self.group`` (see ``act``)."""
         return self.act(self.group.exp(u), y)
-
-    # -- exact sub-flows shared by the models with vibrating axes (a, p) -----------------
-    def _flow_kinetic(self, y, tau):
-        """K = |p|²/2m drifts a: a ↦ a + τ p/m (exact)."""
-        y = np.array(y, dtype=float, copy=True)
-        off, poff = self.layout["a"][0], self.layout["p"][0]
-        y[..., off : off + 3] += tau * y[..., poff : poff + 3] / self.m
-        return y
-
-    def _flow_potential(self, y, tau):
-        """V(a) kicks p: p ↦ p − τ ∂V/∂a (exact)."""
-        y = np.array(y, dtype=float, copy=True)
-        off = self.layout["p"][0]
-        y[..., off : off + 3] -= tau * self.dV(self.block(y, "a"))
-        return y
 
     def flat_rhs(self, t, y):
         """``rhs`` for ``scipy.integrate.solve_ivp`` (1-D state)."""
@@ -217,6 +231,79 @@ class VibratingModel(Model):
 
     def __repr__(self):
         return f"{type(self).__name__}(potential={self.potential!r}, mass={self.mass!r}, radius={self.radius!r})"
+
+    def slow_path_reason(self):
+        why = super().slow_path_reason()
+        if why is None:
+            pot = self.potential.slow_path_reason()
+            if pot is not None:
+                why = f"its potential {self.potential!r} has no compiled kernel ({pot})"
+        return why
+
+    def _kernel_params(self):
+        """(m, encoded potential terms...) (``liegauge.kernels``)."""
+        return np.concatenate([[self.m], self.potential.kernel_terms(self.mass, self.radius)]).astype(np.float64)
+
+    # -- the numpy faces of the kernels (energy, generator, sub-flows) ----------------------
+    # The kinetic and gauge parts are always the compiled kernels.  The potential is the kernel's
+    # too, unless it has none (a pure-Python Custom) or a subclass overrides V/dV: then the kernels
+    # run with no potential terms and V, ∂V/∂a are added from Python.
+    def _face(self):
+        key = (id(self.potential), self.m, self.mass, self.radius)
+        cached = self.__dict__.get("_face_cache")
+        if cached is None or cached[0] != key:
+            cls = type(self)
+            python = (cls.V is not VibratingModel.V or cls.dV is not VibratingModel.dV
+                      or self.potential.slow_path_reason() is not None)
+            free = np.array([self.m, 0.0])
+            cached = (key, python, free, free if python else self._kernel_params())
+            self.__dict__["_face_cache"] = cached
+        return cached[1:]
+
+    def _free_params(self):
+        """(m, no potential terms): the kinetic and gauge parts of the kernels."""
+        return self._face()[1]
+
+    def _free_generator(self, y):
+        return _kern.batch_generator(type(self)._kernel_set, y, self._free_params())
+
+    def _checked_axes(self, y):
+        """The axes of y, refused with a clear ValueError where the potential is undefined (a_i <= 0
+        for the elliptic-integral and pressure terms, SPEC §3), instead of turning into NaN."""
+        a = self.axes(y)
+        if self.potential._positive_only:
+            self.potential._checked_axes(a)
+        return a
+
+    def _face_energy(self, kset, y):
+        python, _, params = self._face()
+        self._checked_axes(y)
+        e = _kern.batch_energy(kset, y, params)
+        return e + self.V(self.axes(y)) if python else e
+
+    def _face_generator(self, kset, y, p_offset):
+        """The kernel's generator; ``p_offset``: where ṗ = −∂H/∂a sits in it."""
+        python, _, params = self._face()
+        self._checked_axes(y)
+        f = _kern.batch_generator(kset, y, params)
+        if python:
+            f[..., p_offset : p_offset + 3] -= self.dV(self.axes(y))
+        return f
+
+    def _flow_kinetic(self, y, tau):
+        """K = |p|²/2m drifts a: a ↦ a + τ p/m (exact; kernel part 0)."""
+        return _kern.batch_subflow(type(self)._kernel_set, 0, y, tau, self._free_params())
+
+    def _flow_potential(self, y, tau):
+        """V(a) kicks p: p ↦ p − τ ∂V/∂a (exact; kernel part 1, or ∂V/∂a from Python, see ``_face``)."""
+        python, _, params = self._face()
+        self._checked_axes(y)
+        if not python:
+            return _kern.batch_subflow(type(self)._kernel_set, 1, y, tau, params)
+        y = np.array(y, dtype=float, copy=True)
+        off = self.layout["p"][0]
+        y[..., off : off + 3] -= tau * self.dV(self.block(y, "a"))
+        return y
 
     def V(self, a):
         return self.potential.value(a, self.mass, self.radius)

@@ -5,8 +5,7 @@ These are the *same* algorithms as the numpy methods of :class:`~liegauge.RigidB
 :class:`~liegauge.RiemannEllipsoid` and :class:`~liegauge.RotationVibration` — the exact
 sub-flows of SPEC §6, the Lie-algebra generator, the group action and the energy — written
 for one 1-D state at a time so that a compiled executor (``integrators.compiled``) can call
-them in a tight loop.  The numpy methods are the readable reference; ``tests/test_compiled.py``
-checks every kernel against them to round-off, so the two cannot drift apart silently.
+them in a tight loop.
 This module never steps time (STYLE.md: liegauge is geometry and physics).
 
 Conventions are the paper's (SPEC §1): ``hat(w) = [[0, w3, -w2], [-w3, 0, w1], [w2, -w1, 0]]``,
@@ -34,62 +33,104 @@ model's float64 parameter vector built by :func:`kernels_for`):
 * ``chart_monitor(y, params)``       — (min_gap, max(|ω|, |λ|)) for the chart-singularity guard
   (Riemann ellipsoid; the other models return (inf, 0) and set ``has_chart_monitor = False``).
 
-Potentials with a compiled path: ``Zero``, ``Harmonic``, ``Quartic``, ``Polytrope`` and
-``Sum``s of them.  They are encoded in ``params`` as a list of terms (code, p1, p2) read at run
-time, so one compiled kernel set serves every such potential.  The elliptic-integral potentials
-(``SelfGravity``, ``Coulomb``, ``SurfaceTension``) and ``Custom`` ones have none:
-:func:`kernels_for` returns ``None`` and the numpy path is used.
+Potentials: every built-in potential (``Zero``, ``Harmonic``, ``Quartic``, ``Polytrope``,
+``SelfGravity``, ``Coulomb``, ``SurfaceTension`` and ``Sum``s of them) is encoded in ``params`` as
+a list of terms (code, p1, p2) read at run time (:func:`encode_potential`), so one compiled kernel
+set serves every such potential.  ``_V``/``_dV`` below are *the* implementation of their formulas:
+the potentials' numpy ``value``/``grad`` evaluate them over batches (:func:`potential_value`).
+Carlson's R_F, R_D, R_G are scipy's compiled special functions, called from numba.  A potential
+without a compiled kernel (a pure-Python ``Custom``, or a subclass that overrides ``value`` or
+``grad``) makes the model take the generic numpy path, with a one-line :class:`SlowPathWarning`.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import types as types_module
+import warnings
 from dataclasses import dataclass
 
+import llvmlite.binding as _llvm
 import numpy as np
-from numba import njit
+import scipy.special.cython_special  # noqa: F401  (loads the module whose C functions are bound below)
+from numba import njit, types
+from numba.extending import get_cython_function_address
 
-from . import potentials as _pot
-from .rigid_body import RigidBody
-from .riemann import RiemannEllipsoid
-from .rotation_vibration import RotationVibration
-
-__all__ = ["Kernels", "KernelSet", "kernels_for", "RIGID_BODY", "RIEMANN", "ROTATION_VIBRATION", "encode_potential"]
+__all__ = ["Kernels", "KernelSet", "kernels_for", "RIGID_BODY", "RIEMANN", "ROTATION_VIBRATION", "encode_potential",
+           "potential_value", "potential_grad", "SlowPathWarning", "slow_path", "TERM_HARMONIC", "TERM_QUARTIC",
+           "TERM_POLYTROPE", "TERM_SELF_ENERGY", "TERM_SURFACE", "batch_energy", "batch_generator",
+           "batch_subflow", "batch_exp_act"]
 
 _jit = njit(cache=True, error_model="numpy")
 
+
+class SlowPathWarning(UserWarning):
+    """A model or potential has no compiled kernel and runs the generic (numpy) path."""
+
+
+def slow_path(what, reason, stacklevel=3):
+    """Warn that ``what`` runs the generic numpy path because of ``reason`` (one line)."""
+    warnings.warn(f"{what} runs the generic numpy path (slow): {reason}", SlowPathWarning, stacklevel=stacklevel)
+
+
+# -- Carlson's symmetric elliptic integrals from scipy's compiled special functions ------------
+# scipy.special.cython_special exports its C implementations of elliprf/elliprd/elliprg as
+# capsules; the fused specialisation "__pyx_fuse_1" is the double one (checked below by the
+# capsule's signature string).  The addresses are registered with LLVM under fixed symbol names and
+# called as external functions, so that numba's on-disk cache stays valid across processes (a
+# ctypes pointer baked into the code would not be: the address changes from process to process).
+_CARLSON_SIG = "double (double, double, double, int __pyx_skip_dispatch)"
+
+
+def _carlson(name):
+    capi = scipy.special.cython_special.__pyx_capi__
+    key = f"__pyx_fuse_1{name}"
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    sig = get_name(capi[key]).decode()
+    if sig != _CARLSON_SIG:  # pragma: no cover - a scipy whose fused order changed
+        raise ImportError(f"scipy.special.cython_special.{key} has signature {sig!r}, expected {_CARLSON_SIG!r}")
+    symbol = f"liegauge_scipy_{name}"
+    _llvm.add_symbol(symbol, get_cython_function_address("scipy.special.cython_special", key))
+    return types.ExternalFunction(symbol, types.float64(types.float64, types.float64, types.float64, types.intc))
+
+
+#: Carlson R_F, R_D, R_G (DLMF §19.16) as scipy computes them (``scipy.special.elliprf`` etc.);
+#: call as ``_elliprf(x, y, z, 0)`` (the last argument is Cython's skip-dispatch flag)
+_elliprf = _carlson("elliprf")
+_elliprd = _carlson("elliprd")
+_elliprg = _carlson("elliprg")
+
 # -- potential terms --------------------------------------------------------------------------
-#: term codes in the params vector (value = code; the two numbers after it are the term's constants)
-_HARMONIC, _QUARTIC, _POLYTROPE = 1, 2, 3
+#: term codes in an encoded potential ``[n_terms, code, p1, p2, code, p1, p2, ...]``; (p1, p2) are
+#: the term's constants, set by each potential's ``kernel_terms`` (liegauge.potentials)
+TERM_HARMONIC, TERM_QUARTIC, TERM_POLYTROPE, TERM_SELF_ENERGY, TERM_SURFACE = 1, 2, 3, 4, 5
 
 
-def encode_potential(potential):
-    """Flat float64 terms ``[n_terms, code, p1, p2, ...]`` for a compiled potential, or ``None``.
-
-    ``Harmonic(k)`` -> (1, k, 0); ``Quartic(k, g)`` -> (2, k, g); ``Polytrope(κ, γ)`` -> (3, κ, γ);
-    ``Zero()`` -> no term; ``Sum`` -> its terms.  Anything else (elliptic-integral or user
-    potentials) has no compiled path and gives ``None``.
-    """
-    terms = potential.terms if isinstance(potential, _pot.Sum) else (potential,)
-    flat = []
-    for t in terms:
-        # exact types: a user subclass may override value/grad, so it must not take this path
-        if type(t) is _pot.Zero:
-            continue
-        if type(t) is _pot.Harmonic:
-            flat += [_HARMONIC, t.k, 0.0]
-        elif type(t) is _pot.Quartic:
-            flat += [_QUARTIC, t.k, t.g]
-        elif type(t) is _pot.Polytrope:
-            flat += [_POLYTROPE, t.kappa, t.gamma]
-        else:
-            return None
-    return np.array([len(flat) // 3] + flat, dtype=np.float64)
+def encode_potential(potential, mass=1.0, radius=1.0):
+    """The encoded terms ``[n_terms, code, p1, p2, ...]`` of ``potential`` (its ``kernel_terms``),
+    or ``None`` when it has no compiled kernel."""
+    terms = getattr(potential, "kernel_terms", None)
+    return None if terms is None else terms(mass, radius)
 
 
 @_jit
 def _dV(a0, a1, a2, params, off):
-    """∂V/∂a of the encoded potential terms starting at ``params[off]`` (potentials.py formulas)."""
+    """∂V/∂a of the encoded potential terms starting at ``params[off]``.
+
+    The formulas of the potentials (SPEC §4; each class of ``liegauge.potentials`` documents its
+    own and evaluates it through this kernel):
+
+    * harmonic (k):        V = (k/2) Σ a_i²,              ∂_i V = k a_i;
+    * quartic (k, g):      V = Σ (k/2) a_i² + (g/4) a_i⁴, ∂_i V = k a_i + g a_i³;
+    * polytrope (κ, γ):    U = κ (a1a2a3)^(1−γ),          ∂_i U = (1−γ) U / a_i;
+    * self-energy (c):     V = (3/5) c R_F(a1², a2², a3²), ∂_i V = −(1/5) c a_i R_D(a_j², a_k², a_i²)
+                           (∂R_F/∂z = −R_D(x, y, z)/6, DLMF 19.18; c = −G M²/R0 or k Q²/R0);
+    * surface (s = 4πσR0²): E = s P R_G(x), P = a1a2a3, x_i = a_i⁻²,
+                           ∂_m E = s (P/a_m) [R_G(x) − (x_m/2)(R_F(x) − x_m R_D(x_j, x_k, x_m)/3)]
+                           (∂R_G/∂x_m = [3 R_F − x_m R_D(x_j, x_k, x_m)]/12, DLMF 19.18).
+    """
     g0 = 0.0
     g1 = 0.0
     g2 = 0.0
@@ -99,24 +140,38 @@ def _dV(a0, a1, a2, params, off):
         code = int(params[q])
         c1 = params[q + 1]
         c2 = params[q + 2]
-        if code == _HARMONIC:  # V = (k/2) Σ a²
+        if code == TERM_HARMONIC:
             g0 += c1 * a0
             g1 += c1 * a1
             g2 += c1 * a2
-        elif code == _QUARTIC:  # V = Σ (k/2) a² + (g/4) a⁴
+        elif code == TERM_QUARTIC:
             g0 += c1 * a0 + c2 * (a0 * a0 * a0)
             g1 += c1 * a1 + c2 * (a1 * a1 * a1)
             g2 += c1 * a2 + c2 * (a2 * a2 * a2)
-        elif code == _POLYTROPE:  # U = κ (a1 a2 a3)^(1−γ), ∂U/∂a_i = (1−γ) U / a_i
+        elif code == TERM_POLYTROPE:
             u = c1 * (a0 * a1 * a2) ** (1.0 - c2)
             g0 += (1.0 - c2) * u / a0
             g1 += (1.0 - c2) * u / a1
             g2 += (1.0 - c2) * u / a2
+        elif code == TERM_SELF_ENERGY:
+            x0, x1, x2 = a0 * a0, a1 * a1, a2 * a2
+            g0 += -0.2 * c1 * a0 * _elliprd(x1, x2, x0, 0)
+            g1 += -0.2 * c1 * a1 * _elliprd(x2, x0, x1, 0)
+            g2 += -0.2 * c1 * a2 * _elliprd(x0, x1, x2, 0)
+        elif code == TERM_SURFACE:
+            x0, x1, x2 = 1.0 / (a0 * a0), 1.0 / (a1 * a1), 1.0 / (a2 * a2)
+            P = a0 * a1 * a2
+            G = _elliprg(x0, x1, x2, 0)
+            F = _elliprf(x0, x1, x2, 0)
+            g0 += c1 * (P / a0) * (G - 0.5 * x0 * (F - x0 * _elliprd(x1, x2, x0, 0) / 3.0))
+            g1 += c1 * (P / a1) * (G - 0.5 * x1 * (F - x1 * _elliprd(x2, x0, x1, 0) / 3.0))
+            g2 += c1 * (P / a2) * (G - 0.5 * x2 * (F - x2 * _elliprd(x0, x1, x2, 0) / 3.0))
     return g0, g1, g2
 
 
 @_jit
 def _V(a0, a1, a2, params, off):
+    """V of the encoded potential terms starting at ``params[off]`` (formulas in ``_dV``)."""
     v = 0.0
     n = int(params[off])
     for t in range(n):
@@ -124,15 +179,53 @@ def _V(a0, a1, a2, params, off):
         code = int(params[q])
         c1 = params[q + 1]
         c2 = params[q + 2]
-        if code == _HARMONIC:
+        if code == TERM_HARMONIC:
             v += 0.5 * c1 * (a0 * a0 + a1 * a1 + a2 * a2)
-        elif code == _QUARTIC:
+        elif code == TERM_QUARTIC:
             s0, s1, s2 = a0 * a0, a1 * a1, a2 * a2
             v += (0.5 * c1 * s0 + 0.25 * c2 * s0 * s0) + (0.5 * c1 * s1 + 0.25 * c2 * s1 * s1)
             v += 0.5 * c1 * s2 + 0.25 * c2 * s2 * s2
-        elif code == _POLYTROPE:
+        elif code == TERM_POLYTROPE:
             v += c1 * (a0 * a1 * a2) ** (1.0 - c2)
+        elif code == TERM_SELF_ENERGY:
+            v += 0.6 * c1 * _elliprf(a0 * a0, a1 * a1, a2 * a2, 0)
+        elif code == TERM_SURFACE:
+            v += c1 * (a0 * a1 * a2) * _elliprg(1.0 / (a0 * a0), 1.0 / (a1 * a1), 1.0 / (a2 * a2), 0)
     return v
+
+
+@_jit
+def _potential_value(a, terms, out):
+    for r in range(a.shape[0]):
+        out[r] = _V(a[r, 0], a[r, 1], a[r, 2], terms, 0)
+
+
+@_jit
+def _potential_grad(a, terms, out):
+    for r in range(a.shape[0]):
+        g0, g1, g2 = _dV(a[r, 0], a[r, 1], a[r, 2], terms, 0)
+        out[r, 0] = g0
+        out[r, 1] = g1
+        out[r, 2] = g2
+
+
+def potential_value(a, terms):
+    """V of the encoded potential ``terms`` at axes ``a`` (..., 3) -> (...,): the compiled kernel
+    ``_V`` evaluated over the batch (the numpy face of ``liegauge.potentials``)."""
+    a = np.asarray(a, dtype=np.float64)
+    flat = np.ascontiguousarray(a.reshape(-1, 3))
+    out = np.empty(flat.shape[0])
+    _potential_value(flat, terms, out)
+    return out.reshape(a.shape[:-1])
+
+
+def potential_grad(a, terms):
+    """∂V/∂a (..., 3) of the encoded potential ``terms`` at ``a`` (..., 3) (kernel ``_dV``)."""
+    a = np.asarray(a, dtype=np.float64)
+    flat = np.ascontiguousarray(a.reshape(-1, 3))
+    out = np.empty(flat.shape)
+    _potential_grad(flat, terms, out)
+    return out.reshape(a.shape)
 
 
 # -- SO(3) pieces shared by the models ----------------------------------------------------------
@@ -617,21 +710,94 @@ class Kernels:
         return {p: i for i, p in enumerate(self.set.parts)}
 
 
-def kernels_for(model):
-    """The compiled kernels of ``model``, or ``None`` when it has no compiled path.
+# -- numpy faces: the kernels evaluated over a batch ------------------------------------------------
+# The models' numpy methods (energy, generator, sub-flows, exp_act) are these kernels mapped over the
+# leading batch axes: one implementation of each formula.  A map is a copy of a small template whose
+# global ``_F`` is bound to one kernel and compiled (numba freezes global functions at compile time, so
+# the kernel is inlined); each copy gets its own qualname and so its own numba cache file.
+_F = None
 
-    RigidBody: params = (I1, I2, I3).  RiemannEllipsoid and RotationVibration: params =
-    (m, n_terms, code, p1, p2, ...) with the potential encoded by :func:`encode_potential`;
-    ``None`` for potentials with no compiled path (SelfGravity, Coulomb, SurfaceTension, Custom)
-    and for subclasses of the models (they may change the physics).
-    """
-    cls = type(model)
-    if cls is RigidBody:
-        return Kernels(RIGID_BODY, np.array(model.inertia, dtype=np.float64))
-    if cls is RiemannEllipsoid or cls is RotationVibration:
-        terms = encode_potential(model.potential)
-        if terms is None:
-            return None
-        params = np.concatenate([[model.m], terms]).astype(np.float64)
-        return Kernels(RIEMANN if cls is RiemannEllipsoid else ROTATION_VIBRATION, params)
-    return None
+
+def _map_scalar_template(Y, params, out):
+    for r in range(Y.shape[0]):
+        out[r] = _F(Y[r], params)
+
+
+def _map_vector_template(Y, params, out):
+    for r in range(Y.shape[0]):
+        _F(Y[r], params, out[r])
+
+
+def _map_subflow_template(part, Y, tau, params):
+    for r in range(Y.shape[0]):
+        _F(part, Y[r], tau, params)
+
+
+def _map_act_template(U, Y, out):
+    for r in range(Y.shape[0]):
+        _F(U[r], Y[r], out[r])
+
+
+_MAPS = {}
+
+
+def _mapped(template, kernel):
+    key = (template.__name__, kernel.py_func.__qualname__)
+    fn = _MAPS.get(key)
+    if fn is None:
+        g = dict(template.__globals__)
+        g["_F"] = kernel
+        py = types_module.FunctionType(template.__code__, g, template.__name__)
+        py.__qualname__ = f"{template.__name__}__{kernel.py_func.__qualname__}"
+        py.__module__ = template.__module__
+        fn = _MAPS[key] = njit(cache=True, error_model="numpy")(py)
+    return fn
+
+
+def _rows(y, n, what):
+    y = np.asarray(y, dtype=np.float64)
+    if y.shape[-1:] != (n,):
+        raise ValueError(f"a {what} has shape (..., {n}); got shape {y.shape}")
+    return y.shape[:-1], np.ascontiguousarray(y.reshape(-1, n))
+
+
+def batch_energy(kset, y, params):
+    """``kset.energy`` over the leading axes of ``y`` (..., n_state) -> (...,)."""
+    batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
+    out = np.empty(Y.shape[0])
+    _mapped(_map_scalar_template, kset.energy)(Y, params, out)
+    return out.reshape(batch)
+
+
+def batch_generator(kset, y, params):
+    """``kset.generator`` over the leading axes: the algebra element f(y) (..., dim)."""
+    batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
+    out = np.empty((Y.shape[0], kset.dim))
+    _mapped(_map_vector_template, kset.generator)(Y, params, out)
+    return out.reshape(batch + (kset.dim,))
+
+
+def batch_subflow(kset, part, y, tau, params):
+    """The exact sub-flow ``part`` of ``kset`` for time ``tau`` (a number) applied to a copy of ``y``."""
+    batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
+    Y = Y.copy()
+    _mapped(_map_subflow_template, kset.subflow)(int(part), Y, float(tau), params)
+    return Y.reshape(batch + (kset.n_state,))
+
+
+def batch_exp_act(kset, u, y):
+    """``exp(u)·y`` (``kset.exp_act``), broadcasting the leading axes of u (..., dim) and y (..., n_state)."""
+    u = np.asarray(u, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    batch = np.broadcast_shapes(u.shape[:-1], y.shape[:-1])
+    _, U = _rows(np.broadcast_to(u, batch + u.shape[-1:]), kset.dim, f"{kset.name} algebra element")
+    _, Y = _rows(np.broadcast_to(y, batch + y.shape[-1:]), kset.n_state, f"{kset.name} state")
+    out = np.empty_like(Y)
+    _mapped(_map_act_template, kset.exp_act)(U, Y, out)
+    return out.reshape(batch + (kset.n_state,))
+
+
+def kernels_for(model):
+    """The compiled kernels of ``model`` (its ``kernels`` attribute: ``Model.kernels``), or ``None``
+    for objects that have none."""
+    return getattr(model, "kernels", None)

@@ -17,7 +17,9 @@ mass unit is M and the length unit is R0 unless a potential says otherwise; the 
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import elliprd, elliprf, elliprg
+from scipy.special import elliprd, elliprf
+
+from . import kernels as _k
 
 
 def _axes(a):
@@ -64,16 +66,59 @@ def _finite(name, value):
 
 
 class Potential:
-    """Base class.  Subclasses implement ``value`` and ``grad`` (and ``heyoka`` if they can)."""
+    """Base class.  A built-in potential is one compiled kernel (``liegauge.kernels._V``/``_dV``):
+    it says which term it is (``_rows``: (code, p1, p2) per term, with the constants for the given
+    mass and length unit) and ``value``/``grad`` evaluate that kernel over the batch, so the
+    numpy face and the compiled integrators run the same formula.  A user subclass implements
+    ``value`` and ``grad`` itself (and ``heyoka`` if it can); it then has no compiled kernel and
+    the models run it on the generic numpy path (``kernel_terms`` returns None).
+    """
 
     #: a short name for reports
     name = "V"
+    #: whether the potential is defined for positive axes only (elliptic integrals, powers of the
+    #: volume): a_i <= 0 is then refused with a clear error (SPEC §3)
+    _positive_only = True
 
-    def value(self, a, mass=1.0, radius=1.0):  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _rows(self, mass, radius):
+        """Kernel terms ``[(code, p1, p2), ...]`` for this mass and length unit, or None."""
+        return None
 
-    def grad(self, a, mass=1.0, radius=1.0):  # pragma: no cover - abstract
-        raise NotImplementedError
+    def kernel_terms(self, mass=1.0, radius=1.0):
+        """The encoded terms ``[n_terms, code, p1, p2, ...]`` (float64) of the compiled kernel, or
+        ``None`` when this potential has none (a user subclass overriding ``value`` or ``grad``)."""
+        if self.slow_path_reason() is not None:
+            return None
+        return self._encoded(mass, radius)
+
+    def _encoded(self, mass, radius):
+        rows = self._rows(mass, radius)
+        if rows is None:
+            raise NotImplementedError(f"{type(self).__name__} must implement value(a, mass, radius) and grad(...)")
+        flat = [c for row in rows for c in row]
+        return np.array([len(rows)] + flat, dtype=np.float64)
+
+    def slow_path_reason(self):
+        """Why this potential has no compiled kernel (a sentence), or None if it has one."""
+        cls = type(self)
+        if cls.value is not Potential.value or cls.grad is not Potential.grad:
+            return f"{cls.__name__} implements value/grad in Python (no compiled kernel)"
+        if cls._rows is Potential._rows:
+            return f"{cls.__name__} gives no kernel terms"
+        return None
+
+    def _checked_axes(self, a):
+        return _positive_axes(a) if self._positive_only else _axes(a)
+
+    def value(self, a, mass=1.0, radius=1.0):
+        """V(a) -> (...,) for axes a (..., 3), in the model's energy unit (the compiled kernel)."""
+        a = self._checked_axes(a)
+        return _k.potential_value(a, self._encoded(mass, radius))
+
+    def grad(self, a, mass=1.0, radius=1.0):
+        """∂V/∂a_i -> (..., 3) (the compiled kernel)."""
+        a = self._checked_axes(a)
+        return _k.potential_grad(a, self._encoded(mass, radius))
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         raise NotImplementedError(f"{type(self).__name__} has no heyoka expression")
@@ -112,13 +157,33 @@ class Sum(Potential):
         self.terms = tuple(flat)
         self.name = " + ".join(t.name for t in self.terms)
 
+        self._positive_only = any(t._positive_only for t in self.terms)
+
     def __repr__(self):
         return " + ".join(repr(t) for t in self.terms)
 
+    def slow_path_reason(self):
+        cls = type(self)
+        if cls.value is not Sum.value or cls.grad is not Sum.grad:
+            return f"{cls.__name__} implements value/grad in Python (no compiled kernel)"
+        for t in self.terms:
+            why = t.slow_path_reason()
+            if why is not None:
+                return f"its term {t!r}: {why}"
+        return None
+
+    def _rows(self, mass, radius):
+        return [row for t in self.terms for row in t._rows(mass, radius)]
+
+    # one kernel call for all the terms when each has a kernel; else each term on its own path
     def value(self, a, mass=1.0, radius=1.0):
+        if self.slow_path_reason() is None:
+            return Potential.value(self, a, mass, radius)
         return sum(t.value(a, mass, radius) for t in self.terms)
 
     def grad(self, a, mass=1.0, radius=1.0):
+        if self.slow_path_reason() is None:
+            return Potential.grad(self, a, mass, radius)
         return sum(t.grad(a, mass, radius) for t in self.terms)
 
     def heyoka(self, a, mass=1.0, radius=1.0):
@@ -133,6 +198,7 @@ class Harmonic(Potential):
     """Harmonic trap ``V = (k/2) Σ a_i²`` (Cartesian: ``(k/2) tr(ξ ξᵗ)``), SPEC §4."""
 
     name = "harmonic"
+    _positive_only = False  # defined on the signed chart too (det ξ < 0, ``from_cartesian``)
 
     def __init__(self, k=1.0):
         self.k = _positive("k", k)
@@ -140,12 +206,8 @@ class Harmonic(Potential):
     def __repr__(self):
         return f"Harmonic(k={self.k!r})"
 
-    def value(self, a, mass=1.0, radius=1.0):
-        a = _axes(a)
-        return 0.5 * self.k * np.sum(a * a, axis=-1)
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        return self.k * _axes(a)
+    def _rows(self, mass, radius):
+        return [(_k.TERM_HARMONIC, self.k, 0.0)]
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         return 0.5 * self.k * (a[0] ** 2 + a[1] ** 2 + a[2] ** 2)
@@ -156,6 +218,7 @@ class Quartic(Potential):
     (k = 1, g = 0.3): nonlinear, so convergence tests cannot super-converge as on a harmonic one."""
 
     name = "quartic"
+    _positive_only = False
 
     def __init__(self, k=1.0, g=0.3):
         self.k = _positive("k", k)
@@ -166,14 +229,8 @@ class Quartic(Potential):
     def __repr__(self):
         return f"Quartic(k={self.k!r}, g={self.g!r})"
 
-    def value(self, a, mass=1.0, radius=1.0):
-        a = _axes(a)
-        a2 = a * a
-        return np.sum(0.5 * self.k * a2 + 0.25 * self.g * a2 * a2, axis=-1)
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        a = _axes(a)
-        return self.k * a + self.g * a**3
+    def _rows(self, mass, radius):
+        return [(_k.TERM_QUARTIC, self.k, self.g)]
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         return sum(0.5 * self.k * x**2 + 0.25 * self.g * x**4 for x in a)
@@ -217,14 +274,13 @@ class Zero(Potential):
 
     name = "zero"
 
+    _positive_only = False
+
     def __repr__(self):
         return "Zero()"
 
-    def value(self, a, mass=1.0, radius=1.0):
-        return np.zeros(_axes(a).shape[:-1])
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        return np.zeros_like(_axes(a))
+    def _rows(self, mass, radius):
+        return []
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         return 0.0 * a[0]
@@ -287,15 +343,8 @@ class _EllipsoidSelfEnergy(Potential):
     def _coupling(self, mass):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def value(self, a, mass=1.0, radius=1.0):
-        a = _positive_axes(a)
-        c = self._coupling(mass) / _positive("radius", radius)
-        return 0.6 * c * _carlson_rf_rd(a * a)[0]
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        a = _positive_axes(a)
-        c = self._coupling(mass) / _positive("radius", radius)
-        return -0.2 * c * a * _carlson_rf_rd(a * a)[1]
+    def _rows(self, mass, radius):
+        return [(_k.TERM_SELF_ENERGY, self._coupling(mass) / _positive("radius", radius), 0.0)]
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         raise NotImplementedError(
@@ -362,14 +411,8 @@ class Polytrope(Potential):
     def __repr__(self):
         return f"Polytrope(kappa={self.kappa!r}, gamma={self.gamma!r})"
 
-    def value(self, a, mass=1.0, radius=1.0):
-        a = _positive_axes(a)
-        return self.kappa * np.prod(a, axis=-1) ** (1.0 - self.gamma)
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        a = _positive_axes(a)
-        u = self.kappa * np.prod(a, axis=-1) ** (1.0 - self.gamma)
-        return (1.0 - self.gamma) * u[..., None] / a
+    def _rows(self, mass, radius):
+        return [(_k.TERM_POLYTROPE, self.kappa, self.gamma)]
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         return self.kappa * (a[0] * a[1] * a[2]) ** (1.0 - self.gamma)
@@ -398,22 +441,12 @@ class SurfaceTension(Potential):
         return f"SurfaceTension(sigma={self.sigma!r})"
 
     def area(self, a, radius=1.0):
-        """Surface area 4π R0² a1 a2 a3 R_G(a1⁻², a2⁻², a3⁻²) -> (...,)."""
+        """Surface area 4π R0² a1 a2 a3 R_G(a1⁻², a2⁻², a3⁻²) -> (...,) (the same kernel term with σ = 1)."""
         a = _positive_axes(a)
-        x = 1.0 / (a * a)
-        g = elliprg(x[..., 0], x[..., 1], x[..., 2])
-        return 4.0 * np.pi * _positive("radius", radius) ** 2 * np.prod(a, axis=-1) * g
+        return _k.potential_value(a, SurfaceTension(1.0)._encoded(1.0, radius))
 
-    def value(self, a, mass=1.0, radius=1.0):
-        return self.sigma * self.area(a, radius)
-
-    def grad(self, a, mass=1.0, radius=1.0):
-        a = _positive_axes(a)
-        x = 1.0 / (a * a)
-        g = elliprg(x[..., 0], x[..., 1], x[..., 2])[..., None]
-        f, d = _carlson_rf_rd(x)
-        scale = 4.0 * np.pi * self.sigma * _positive("radius", radius) ** 2 * np.prod(a, axis=-1)[..., None]
-        return scale / a * (g - 0.5 * x * (f[..., None] - x * d / 3.0))
+    def _rows(self, mass, radius):
+        return [(_k.TERM_SURFACE, 4.0 * np.pi * self.sigma * _positive("radius", radius) ** 2, 0.0)]
 
     def heyoka(self, a, mass=1.0, radius=1.0):
         raise NotImplementedError(

@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels as _kern
 from ._chart import DEGENERATE_TOL, ChartSingularError, check_gaps, svd_chart  # noqa: F401 (re-export)
 from ._chart import diag as _diag
 from ._chart import min_gap as _min_gap
-from ._model import PAIRS, VibratingModel, axis_rotation, positive_axes, rotate_vec, rotation, vector3
+from ._model import PAIRS, VibratingModel, positive_axes, rotate_vec, rotation, vector3
 from .groups import Product, Rn
 from .groups import so3 as SO3
 
@@ -61,6 +62,9 @@ class RiemannEllipsoid(VibratingModel):
     }
     n_state = 30
     frames = ("R", "S")
+    _kernel_set = _kern.RIEMANN
+    _kernel_methods = ("energy", "kinetic", "omega", "lam", "dH_da", "generator", "exp_act", "rhs", "V", "dV",
+                       "min_gap", "_flow_kinetic", "_flow_potential", "_make_axis_flow")
     #: relative gap below which the chart is refused as degenerate (``liegauge._chart.DEGENERATE_TOL``)
     degenerate_tol = DEGENERATE_TOL
 
@@ -122,44 +126,23 @@ class RiemannEllipsoid(VibratingModel):
         """Kelvin circulation in the vortex frame (seed §3.3)."""
         return self.block(y, "C")
 
-    # -- velocities (singular at a_i = a_j) ----------------------------------------------
-    def _sum_diff(self, y):
-        """(σ, δ) with σ_k = ω_k + λ_k = (L_k−C_k)/(m(a_i−a_j)²), δ_k = ω_k − λ_k = (L_k+C_k)/(m(a_i+a_j)²)."""
-        a, L, C = self.axes(y), self.L(y), self.C(y)
-        sig = np.empty(np.broadcast_shapes(a.shape, L.shape))
-        dlt = np.empty_like(sig)
-        for i, j, k in PAIRS:
-            sig[..., k] = (L[..., k] - C[..., k]) / (self.m * (a[..., i] - a[..., j]) ** 2)
-            dlt[..., k] = (L[..., k] + C[..., k]) / (self.m * (a[..., i] + a[..., j]) ** 2)
-        return sig, dlt
-
+    # -- velocities, energy and vector field: the compiled kernels of liegauge.kernels --------
     def omega(self, y):
-        """ω_k = [(L_k−C_k)/(a_i−a_j)² + (L_k+C_k)/(a_i+a_j)²]/(2m)  (= ∂H/∂L_k)."""
-        sig, dlt = self._sum_diff(y)
-        return 0.5 * (sig + dlt)
+        """ω_k = [(L_k−C_k)/(a_i−a_j)² + (L_k+C_k)/(a_i+a_j)²]/(2m)  (= ∂H/∂L_k; ``riemann_generator``)."""
+        return self._free_generator(y)[..., 0:3]
 
     def lam(self, y):
-        """λ_k = [(L_k−C_k)/(a_i−a_j)² − (L_k+C_k)/(a_i+a_j)²]/(2m)  (= −∂H/∂C_k)."""
-        sig, dlt = self._sum_diff(y)
-        return 0.5 * (sig - dlt)
-
-    # -- energies and invariants ---------------------------------------------------------
-    def h_axis(self, y, k):
-        """h_k = [(L_k+C_k)²/(a_i+a_j)² + (L_k−C_k)²/(a_i−a_j)²]/(4m) (SPEC §6)."""
-        i, j, _ = PAIRS[k]
-        a, L, C = self.axes(y), self.L(y), self.C(y)
-        return (
-            (L[..., k] + C[..., k]) ** 2 / (a[..., i] + a[..., j]) ** 2
-            + (L[..., k] - C[..., k]) ** 2 / (a[..., i] - a[..., j]) ** 2
-        ) / (4 * self.m)
+        """λ_k = [(L_k−C_k)/(a_i−a_j)² − (L_k+C_k)/(a_i+a_j)²]/(2m)  (= −∂H/∂C_k; ``riemann_generator``)."""
+        return self._free_generator(y)[..., 3:6]
 
     def kinetic(self, y):
-        p = self.p(y)
-        return np.sum(p * p, axis=-1) / (2 * self.m) + sum(self.h_axis(y, k) for k in range(3))
+        """T = |p|²/2m + Σ_k h_k, h_k = [(L_k+C_k)²/(a_i+a_j)² + (L_k−C_k)²/(a_i−a_j)²]/(4m)
+        (SPEC §2, §6; ``Eq.(Riemannkinetic)`` in momenta): ``riemann_energy`` without potential."""
+        return _kern.batch_energy(_kern.RIEMANN, y, self._free_params())
 
     def energy(self, y):
-        """H(a, p, L, C) (SPEC §2)."""
-        return self.kinetic(y) + self.V(self.axes(y))
+        """H(a, p, L, C) = T + V(a) (SPEC §2; ``riemann_energy``)."""
+        return self._face_energy(_kern.RIEMANN, y)
 
     def L_lab(self, y):
         """Laboratory angular momentum ``Rᵗ L`` (conserved)."""
@@ -196,23 +179,18 @@ class RiemannEllipsoid(VibratingModel):
 
     # -- vector fields -------------------------------------------------------------------
     def dH_da(self, y):
-        """∂H/∂a at fixed (p, L, C)."""
-        a, L, C = self.axes(y), self.L(y), self.C(y)
-        g = np.array(self.dV(a), dtype=float, copy=True)
-        g = np.broadcast_to(g, np.broadcast_shapes(g.shape, L.shape)).copy()
-        for i, j, k in PAIRS:
-            Pl, Mn = L[..., k] + C[..., k], L[..., k] - C[..., k]
-            s, d = a[..., i] + a[..., j], a[..., i] - a[..., j]
-            tp = -Pl * Pl / (2 * self.m * s**3)
-            tm = Mn * Mn / (2 * self.m * d**3)
-            g[..., i] += tp - tm
-            g[..., j] += tp + tm
-        return g
+        """∂H/∂a at fixed (p, L, C) (= −ṗ of ``generator``)."""
+        # not self.generator: subclasses (the incompressible model) add forces to it
+        return -self._face_generator(_kern.RIEMANN, y, 9)[..., 9:12]
 
     def generator(self, y):
-        """Lie-algebra form ẏ = f(y)·y on SO(3) × G × R⁶: f = (ω, λ, ȧ, ṗ) = (∂H/∂L, −∂H/∂C, ∂H/∂p, −∂H/∂a)."""
-        sig, dlt = self._sum_diff(y)
-        return np.concatenate([0.5 * (sig + dlt), 0.5 * (sig - dlt), self.p(y) / self.m, -self.dH_da(y)], axis=-1)
+        """Lie-algebra form ẏ = f(y)·y on SO(3) × G × R⁶: f = (ω, λ, ȧ, ṗ) = (∂H/∂L, −∂H/∂C, ∂H/∂p, −∂H/∂a)
+        (``riemann_generator``)."""
+        return self._face_generator(_kern.RIEMANN, y, 9)
+
+    def exp_act(self, u, y):
+        """``exp(u)·y`` for u = (ω-part, λ-part, v) in so(3) × so(3) × R⁶ (``riemann_exp_act``)."""
+        return _kern.batch_exp_act(_kern.RIEMANN, u, y)
 
     def act(self, g, y):
         Q1, Q2, v = g
@@ -242,36 +220,22 @@ class RiemannEllipsoid(VibratingModel):
     def _axis_flow_parts(self, y, k, tau):
         """For the exact flow of h_k over time τ at fixed a: the rotations Q1 = exp(τ ω_k e_k) of
         (R, L) and Q2 = exp(τ λ_k e_k) of (S, C), with ω_k = ∂h_k/∂L_k and λ_k = −∂h_k/∂C_k, and the
-        constant force ∂h_k/∂a (L_k, C_k and a do not change along the flow)."""
-        i, j, _ = PAIRS[k]
-        a, L, C = self.axes(y), self.L(y), self.C(y)
-        s, d = a[..., i] + a[..., j], a[..., i] - a[..., j]
-        Pl, Mn = L[..., k] + C[..., k], L[..., k] - C[..., k]
-        sig = Mn / (self.m * d * d)
-        dlt = Pl / (self.m * s * s)
-        Q1 = axis_rotation(k, tau * 0.5 * (sig + dlt))
-        Q2 = axis_rotation(k, tau * 0.5 * (sig - dlt))
-        tp = -Pl * Pl / (2 * self.m * s**3)
-        tm = Mn * Mn / (2 * self.m * d**3)
-        dh = np.zeros(np.broadcast_shapes(a.shape, L.shape))
-        dh[..., i] = tp - tm
-        dh[..., j] = tp + tm
-        return Q1, Q2, dh
+        constant force ∂h_k/∂a (L_k, C_k and a do not change along the flow).  Read off the kernel
+        ``riemann_subflow``: its flow from R = S = I, p = 0 ends at (Q1, Q2, −τ ∂h_k/∂a)."""
+        y = np.asarray(y, dtype=float)
+        probe = np.array(y, copy=True)
+        probe[..., 0:18] = np.concatenate([np.eye(3).ravel(), np.eye(3).ravel()])
+        probe[..., 21:24] = 0.0
+        moved = _kern.batch_subflow(_kern.RIEMANN, 2 + k, probe, tau, self._free_params())
+        unit = _kern.batch_subflow(_kern.RIEMANN, 2 + k, probe, 1.0, self._free_params())
+        shape = y.shape[:-1] + (3, 3)
+        return moved[..., 0:9].reshape(shape), moved[..., 9:18].reshape(shape), -unit[..., 21:24]
 
     def _make_axis_flow(self, k):
         def flow(y, tau):
             """Exact flow of h_k at fixed a: L_k, C_k constant; R, L rotate about axis k at
-            ω_k = ∂h_k/∂L_k and S, C at λ_k = −∂h_k/∂C_k; p is kicked by −τ ∂h_k/∂a."""
-            Q1, Q2, dh = self._axis_flow_parts(y, k, tau)
-            L, C = self.L(y), self.C(y)
-            return self.pack(
-                R=Q1 @ self.R(y),
-                S=Q2 @ self.S(y),
-                a=self.axes(y),
-                p=self.p(y) - tau * dh,
-                L=rotate_vec(Q1, L),
-                C=rotate_vec(Q2, C),
-            )
+            ω_k = ∂h_k/∂L_k and S, C at λ_k = −∂h_k/∂C_k; p is kicked by −τ ∂h_k/∂a (``riemann_subflow``)."""
+            return _kern.batch_subflow(_kern.RIEMANN, 2 + k, y, tau, self._free_params())
 
         flow.__name__ = f"h{k + 1}"
         return flow

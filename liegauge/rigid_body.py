@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._model import PAIRS, Model, axis_rotation, positive_scalar, rotate_vec, rotation, vector3
+from . import kernels as _kern
+from ._model import PAIRS, Model, positive_scalar, rotate_vec, rotation, vector3
 from .groups import Product
 from .groups import so3 as SO3
 
@@ -32,6 +33,12 @@ class RigidBody(Model):
     layout = {"R": (0, (3, 3)), "L": (9, (3,))}
     n_state = 12
     frames = ("R",)
+    _kernel_set = _kern.RIGID_BODY
+    _kernel_methods = ("energy", "omega", "generator", "act", "exp_act", "rhs", "_make_axis_flow")
+
+    def _kernel_params(self):
+        """(I1, I2, I3) (``liegauge.kernels``)."""
+        return self._params
 
     def __init__(self, inertia=(1.0, 1.0, 1.0)):
         try:
@@ -43,6 +50,7 @@ class RigidBody(Model):
         for n, v in enumerate(I):
             positive_scalar(f"inertia[{n}] (I{n + 1})", v)
         self.inertia = I
+        self._params = np.array(I, dtype=np.float64)
         self.group = Product(SO3)
         self.subflows = {f"h{k + 1}": self._make_axis_flow(k) for k in range(3)}
         #: default order of the exact sub-flows in a splitting; Fassò, J. Comput. Phys. 189 (2003)
@@ -74,11 +82,12 @@ class RigidBody(Model):
         return self.block(y, "L")
 
     def omega(self, y):
-        return self.L(y) / self.inertia
+        """ω = L / I (``rigid_generator``)."""
+        return _kern.batch_generator(_kern.RIGID_BODY, y, self._params)
 
     def energy(self, y):
-        L = self.L(y)
-        return 0.5 * np.sum(L * L / self.inertia, axis=-1)
+        """H = Σ L_k²/(2 I_k) (``rigid_energy``)."""
+        return _kern.batch_energy(_kern.RIGID_BODY, y, self._params)
 
     def casimir(self, y):
         """|L|² (the Casimir of the Lie–Poisson bracket on so(3)*)."""
@@ -109,12 +118,14 @@ class RigidBody(Model):
         (Q,) = g
         return self.pack(R=Q @ self.R(y), L=rotate_vec(Q, self.L(y)))
 
+    def exp_act(self, u, y):
+        """``exp(u)·(R, L) = (Q R, Q L)``, Q = exp(hat u) (``rigid_exp_act``)."""
+        return _kern.batch_exp_act(_kern.RIGID_BODY, u, y)
+
     def _make_axis_flow(self, k):
         def flow(y, tau):
-            """Exact flow of h_k = L_k²/(2 I_k): rotation about body axis k at ω_k = L_k/I_k."""
-            L = self.L(y)
-            Q = axis_rotation(k, tau * L[..., k] / self.inertia[k])
-            return self.pack(R=Q @ self.R(y), L=rotate_vec(Q, L))
+            """Exact flow of h_k = L_k²/(2 I_k): rotation about body axis k at ω_k = L_k/I_k (``rigid_subflow``)."""
+            return _kern.batch_subflow(_kern.RIGID_BODY, k, y, tau, self._params)
 
         flow.__name__ = f"h{k + 1}"
         return flow

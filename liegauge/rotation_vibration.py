@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._model import PAIRS, VibratingModel, axis_rotation, positive_axes, rotate_vec, rotation, vector3
+from . import kernels as _kern
+from ._model import PAIRS, VibratingModel, positive_axes, rotate_vec, rotation, vector3
 from .groups import Product, Rn
 from .groups import so3 as SO3
 
@@ -26,6 +27,9 @@ class RotationVibration(VibratingModel):
     layout = {"R": (0, (3, 3)), "a": (9, (3,)), "p": (12, (3,)), "L": (15, (3,))}
     n_state = 18
     frames = ("R",)
+    _kernel_set = _kern.ROTATION_VIBRATION
+    _kernel_methods = ("energy", "kinetic", "omega", "dH_da", "generator", "act", "exp_act", "rhs", "V", "dV",
+                       "_flow_kinetic", "_flow_potential", "_make_axis_flow")
 
     def __init__(self, potential=None, mass=1.0, radius=1.0, check_potential=True):
         self._init_potential(potential, mass, radius, check_potential)
@@ -48,14 +52,16 @@ class RotationVibration(VibratingModel):
         return self.pack(R=R, a=a, p=self.m * adot, L=self.inertia(a) * omega)
 
     def omega(self, y):
-        return self.L(y) / self.inertia(self.axes(y))
+        """ω_k = L_k / I_k(a) (``rotvib_generator``)."""
+        return self._free_generator(y)[..., 0:3]
 
     def kinetic(self, y):
-        p, L = self.p(y), self.L(y)
-        return np.sum(p * p, axis=-1) / (2 * self.m) + 0.5 * np.sum(L * L / self.inertia(self.axes(y)), axis=-1)
+        """|p|²/2m + Σ L_k²/(2 I_k(a)) (``rotvib_energy`` without potential)."""
+        return _kern.batch_energy(_kern.ROTATION_VIBRATION, y, self._free_params())
 
     def energy(self, y):
-        return self.kinetic(y) + self.V(self.axes(y))
+        """H = |p|²/2m + Σ L_k²/(2 I_k(a)) + V(a) (``Eq.(kineticrv)``; ``rotvib_energy``)."""
+        return self._face_energy(_kern.ROTATION_VIBRATION, y)
 
     def L_lab(self, y):
         return np.einsum("...ji,...j->...i", self.R(y), self.L(y))
@@ -68,17 +74,17 @@ class RotationVibration(VibratingModel):
         return {"energy": self.energy(y), "casimir_L": self.casimir(y), "L_lab": self.L_lab(y)}
 
     def dH_da(self, y):
-        a, L = self.axes(y), self.L(y)
-        I = self.inertia(a)
-        g = np.broadcast_to(np.asarray(self.dV(a), dtype=float), np.broadcast_shapes(a.shape, L.shape)).copy()
-        for i, j, k in PAIRS:
-            c = -self.m * L[..., k] ** 2 / I[..., k] ** 2  # ∂(L²/2I)/∂a_i = −L² m a_i / I²
-            g[..., i] += c * a[..., i]
-            g[..., j] += c * a[..., j]
-        return g
+        """∂H/∂a at fixed (p, L) (= −ṗ of ``generator``)."""
+        # not self.generator: subclasses add forces to it
+        return -self._face_generator(_kern.ROTATION_VIBRATION, y, 6)[..., 6:9]
 
     def generator(self, y):
-        return np.concatenate([self.omega(y), self.p(y) / self.m, -self.dH_da(y)], axis=-1)
+        """f = (ω, ȧ, ṗ) with ω_k = L_k/I_k(a), ṗ = −∂H/∂a (``rotvib_generator``)."""
+        return self._face_generator(_kern.ROTATION_VIBRATION, y, 6)
+
+    def exp_act(self, u, y):
+        """``exp(u)·y`` for u = (ω-part, v) in so(3) × R⁶ (``rotvib_exp_act``)."""
+        return _kern.batch_exp_act(_kern.ROTATION_VIBRATION, u, y)
 
     def act(self, g, y):
         Q, v = g
@@ -92,17 +98,9 @@ class RotationVibration(VibratingModel):
         return self.pack(R=SO3.hat(w) @ self.R(y), a=f[..., 3:6], p=f[..., 6:9], L=-np.cross(w, self.L(y)))
 
     def _make_axis_flow(self, k):
-        i, j, _ = PAIRS[k]
-
         def flow(y, tau):
-            """Exact flow of h_k = L_k²/(2 I_k(a)) at fixed a: rotation about axis k, p kicked."""
-            a, L, p = self.axes(y), self.L(y), np.array(self.p(y), dtype=float, copy=True)
-            Ik = self.m * (a[..., i] ** 2 + a[..., j] ** 2)
-            Q = axis_rotation(k, tau * L[..., k] / Ik)
-            c = -self.m * L[..., k] ** 2 / Ik**2
-            p[..., i] -= tau * c * a[..., i]
-            p[..., j] -= tau * c * a[..., j]
-            return self.pack(R=Q @ self.R(y), a=a, p=p, L=rotate_vec(Q, L))
+            """Exact flow of h_k = L_k²/(2 I_k(a)) at fixed a: rotation about axis k, p kicked (``rotvib_subflow``)."""
+            return _kern.batch_subflow(_kern.ROTATION_VIBRATION, 2 + k, y, tau, self._free_params())
 
         flow.__name__ = f"h{k + 1}"
         return flow

@@ -1,9 +1,10 @@
 """The compiled path (``liegauge.kernels`` + ``integrators.compiled``) against the numpy reference.
 
-The numpy methods of the models (``subflows``, ``generator``, ``exp_act``, ``group.dexpinv``,
-``energy``) are the readable reference implementation; the numba kernels are the same
-algorithms for one state at a time.  Every kernel is compared with its reference on random
-states, and whole runs of the compiled executors with the same compositions walked in numpy.
+The models' numpy methods (``subflows``, ``generator``, ``exp_act``, ``energy``) evaluate the numba
+kernels over batches: there is one implementation.  The kernels are checked against independent
+answers (Hamilton's equations by finite differences, the sub-flows against the vector field and
+their group property, the action against ``SO3.exp``, dexpinv against ``liegauge.groups``), and
+whole runs of the compiled executors against the same compositions walked step by step.
 
 Tolerances: single kernel calls do O(10) floating-point operations whose rounding may differ
 from numpy's (numpy's matmul and SIMD sin/cos, the Horner form of the series); the worst
@@ -37,6 +38,9 @@ POTENTIALS = {
     "quartic": P.Quartic(k=1.0, g=0.3),
     "polytrope": P.Polytrope(kappa=0.5, gamma=5 / 3),
     "sum": P.Harmonic(k=0.7) + P.Quartic(k=0.2, g=0.1) + P.Polytrope(kappa=0.3, gamma=4 / 3) + P.Zero(),
+    # the elliptic-integral potentials: Carlson R_F/R_D/R_G from scipy's compiled special functions
+    "gravity": P.SelfGravity(G=0.8) + P.Polytrope(kappa=0.5, gamma=5 / 3),
+    "liquid-drop": P.SurfaceTension(sigma=0.2) + P.Coulomb(charge=0.6) + P.Harmonic(k=0.1),
 }
 
 
@@ -132,30 +136,80 @@ def rkmk_numpy(model, tableau, y, h, n_steps):
     return y
 
 
-# -- kernels against the numpy reference --------------------------------------------------------
+# -- kernels against independent answers ---------------------------------------------------------
+# The models' numpy methods *are* these kernels (evaluated over batches), so the kernels are checked
+# against answers computed another way: Hamilton's equations by finite differences of the energy
+# (itself checked against Eq.(Riemannkinetic) in test_paper_equations), the sum of the sub-flows'
+# derivatives at τ = 0 against the full vector field, the group property of exact flows, and the
+# group action against SO3.exp of liegauge.groups.
+FD_H = 1e-6
+#: central differences of O(1) energies: truncation ~h² = 1e-12, round-off ~1e-16/h = 1e-10
+FD_TOL = 1e-8
+
+
+def _fd(f, x):
+    g = np.zeros_like(x)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = FD_H
+        g[i] = (f(x + e) - f(x - e)) / (2 * FD_H)
+    return g
+
+
+def _energy_derivative(model, y, block):
+    off = model.layout[block][0]
+
+    def H(v):
+        z = y.copy()
+        z[off : off + 3] = v
+        return float(model.energy(z))
+
+    return _fd(H, y[off : off + 3].copy())
+
+
 @pytest.mark.parametrize("name,model", MODELS, ids=MODEL_IDS)
-def test_kernels_match_numpy(name, model):
+def test_kernels_against_independent_answers(name, model):
     kern = kernels_for(model)
     assert kern is not None
     assert set(kern.parts) == set(model.subflows)
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     ys = random_states(model, rng)
     for y in ys:
-        for part, pname in enumerate(kern.parts):
-            tau = rng.uniform(-0.3, 0.3)
-            got = y.copy()
-            kern.subflow(part, got, tau, kern.params)
-            assert_close(got, model.subflows[pname](y, tau), KERNEL_RTOL, f"{name} sub-flow {pname}")
         f = np.empty(kern.dim)
         kern.generator(y, kern.params, f)
-        assert_close(f, model.generator(y), KERNEL_RTOL, f"{name} generator")
+        scale = max(1.0, float(np.max(np.abs(f))))
+        # Hamilton's equations: ω = ∂H/∂L (and for the ellipsoid −λ = ∂H/∂C, ȧ = ∂H/∂p, ṗ = −∂H/∂a)
+        want = {"L": f[0:3]}
+        if isinstance(model, lg.RiemannEllipsoid):
+            want.update(C=-f[3:6], p=f[6:9], a=-f[9:12])
+        elif isinstance(model, lg.RotationVibration):
+            want.update(p=f[3:6], a=-f[6:9])
+        for block, w in want.items():
+            assert_close(_energy_derivative(model, y, block), w, FD_TOL * scale, f"{name} ∂H/∂{block}")
         assert np.isclose(kern.energy(y, kern.params), model.energy(y), rtol=KERNEL_RTOL, atol=0)
+        # H = Σ parts: the derivatives of the exact sub-flows at τ = 0 add up to the vector field
+        total = np.zeros_like(y)
+        for part, pname in enumerate(kern.parts):
+            plus, minus = y.copy(), y.copy()
+            kern.subflow(part, plus, FD_H, kern.params)
+            kern.subflow(part, minus, -FD_H, kern.params)
+            total += (plus - minus) / (2 * FD_H)
+            # exact flows form a one-parameter group: φ_s ∘ φ_t = φ_(s+t), φ_t ∘ φ_−t = id
+            s_, t_ = rng.uniform(-0.3, 0.3, 2)
+            two = y.copy()
+            kern.subflow(part, two, s_, kern.params)
+            kern.subflow(part, two, t_, kern.params)
+            assert_close(two, model.subflows[pname](y, s_ + t_), 1e-13, f"{name} group property of {pname}")
+            kern.subflow(part, two, -(s_ + t_), kern.params)
+            assert_close(two, y, 1e-13, f"{name} {pname} reversed")
+        assert_close(total, model.rhs(0.0, y), FD_TOL * scale, f"{name} Σ sub-flow derivatives = rhs")
         for scale in (1e-4, 3e-3, 0.3, 2.5):  # series branch of Rodrigues / dexpinv (θ < 1e-2), and trig
             u = scale * rng.standard_normal(kern.dim)
             v = rng.standard_normal(kern.dim)
             out = np.empty_like(y)
             kern.exp_act(u, y, out)
-            assert_close(out, model.exp_act(u, y), KERNEL_RTOL, f"{name} exp_act |u|~{scale}")
+            assert_close(out, model.act(model.group.exp(u), y), KERNEL_RTOL, f"{name} exp_act |u|~{scale}")
+            assert_close(model.exp_act(u, y), out, 0.0, f"{name} model.exp_act is the kernel")
             inplace = y.copy()
             kern.exp_act(u, inplace, inplace)
             assert_close(inplace, out, 0.0, f"{name} exp_act in place")
@@ -193,18 +247,41 @@ def test_rodrigues_convention():
     np.testing.assert_allclose(out[9:], [c, -s, 0], atol=1e-15)
 
 
-def test_kernels_for_other_models_is_none():
-    """Potentials with no compiled path, and user subclasses, fall back to numpy (None)."""
-    assert kernels_for(lg.RiemannEllipsoid(potential=P.SelfGravity(G=1.0))) is None
-    assert kernels_for(lg.RiemannEllipsoid(potential=P.Harmonic(1.0) + P.Coulomb(charge=0.3))) is None
-    assert kernels_for(lg.RotationVibration(potential=P.SurfaceTension(sigma=0.1))) is None
-    custom = P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: np.asarray(a, float))
-    assert kernels_for(lg.RiemannEllipsoid(potential=custom)) is None
+def test_every_builtin_potential_has_kernels_and_python_physics_falls_back_with_a_warning():
+    """Every built-in potential compiles (no exact-type switch: a subclass that keeps the physics
+    keeps the kernels); a pure-Python Custom potential or a subclass that overrides the physics
+    takes the numpy path, and a SlowPathWarning says why."""
+    for pot in (P.SelfGravity(G=1.0), P.Harmonic(1.0) + P.Coulomb(charge=0.3), P.SurfaceTension(sigma=0.1)):
+        assert kernels_for(lg.RiemannEllipsoid(potential=pot)) is not None
+        assert kernels_for(lg.RotationVibration(potential=pot)) is not None
 
-    class MyBody(lg.RigidBody):
+    class Softer(P.Harmonic):  # keeps value/grad: the same compiled kernel
+        name = "softer"
+
+    assert kernels_for(lg.RiemannEllipsoid(potential=Softer(0.5))) is not None
+
+    class Overridden(P.Harmonic):
+        def grad(self, a, mass=1.0, radius=1.0):
+            return 2.0 * super().grad(a, mass, radius)
+
+    custom = P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: np.asarray(a, float))
+    for pot, why in ((custom, "Custom implements value/grad in Python"),
+                     (Overridden(1.0), "Overridden implements value/grad in Python"),
+                     (P.Harmonic(1.0) + custom, r"its term Custom\('custom'\)")):
+        with pytest.warns(lg.kernels.SlowPathWarning, match=why):
+            assert kernels_for(lg.RiemannEllipsoid(potential=pot, mass=1.7)) is None
+
+    class MyBody(lg.RigidBody):  # no physics changed
         pass
 
-    assert kernels_for(MyBody()) is None
+    assert kernels_for(MyBody()) is not None
+
+    class SpinningBody(lg.RigidBody):
+        def generator(self, y):
+            return 2.0 * super().generator(y)
+
+    with pytest.warns(lg.kernels.SlowPathWarning, match="SpinningBody overrides generator of RigidBody"):
+        assert kernels_for(SpinningBody()) is None
     assert kernels_for(object()) is None
 
 
@@ -539,8 +616,10 @@ def test_solve_fast_path_matches_numpy_path(case, kwargs, status, monkeypatch):
 def test_solve_without_kernels_uses_numpy(monkeypatch):
     import integrators as itg
 
-    model = lg.RiemannEllipsoid(potential=P.SelfGravity(G=1.0) + P.Harmonic(k=1.0))
-    assert kernels_for(model) is None
+    custom = P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: np.asarray(a, float))
+    model = lg.RiemannEllipsoid(potential=P.SelfGravity(G=1.0) + custom)
+    with pytest.warns(lg.kernels.SlowPathWarning):
+        assert kernels_for(model) is None
     y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5))
     sol = itg.solve(model, y0, t_end=0.02, h=0.01, method="Strang")
     assert sol.success and "fast_path" not in sol.stats
