@@ -153,7 +153,10 @@ class Model:
                 self.__dict__["_slow_path_warned"] = True
                 _kern.slow_path(f"{type(self).__name__} model", why)
             return None
-        return _kern.Kernels(ks, self._kernel_params())
+        return _kern.Kernels(self._kernel_set_of_instance(), self._kernel_params())
+
+    def _kernel_set_of_instance(self):
+        return type(self)._kernel_set
 
     def slow_path_reason(self):
         """Why this model has no compiled kernels (a sentence), or None if it has them."""
@@ -249,6 +252,7 @@ class VibratingModel(Model):
     # too, unless it has none (a pure-Python Custom) or a subclass overrides V/dV: then the kernels
     # run with no potential terms and V, ∂V/∂a are added from Python.
     def _face(self):
+        """(python, free params, params, kernel set) of the numpy faces, cached per instance."""
         key = (id(self.potential), self.m, self.mass, self.radius)
         cached = self.__dict__.get("_face_cache")
         if cached is None or cached[0] != key:
@@ -256,9 +260,19 @@ class VibratingModel(Model):
             python = (cls.V is not VibratingModel.V or cls.dV is not VibratingModel.dV
                       or self.potential.slow_path_reason() is not None)
             free = np.array([self.m, 0.0])
-            cached = (key, python, free, free if python else self._kernel_params())
+            kset = cls._kernel_set
+            users = () if python else self.potential.kernel_users()
+            if users:  # numba Custom terms: the kernels recompiled with them (once per potential)
+                per_pot = self.potential.__dict__.setdefault("_user_kernel_sets", {})
+                if kset.name not in per_pot:
+                    per_pot[kset.name] = _kern.with_user_terms(kset, users)
+                kset = per_pot[kset.name]
+            cached = (key, python, free, free if python else self._kernel_params(), kset)
             self.__dict__["_face_cache"] = cached
         return cached[1:]
+
+    def _kernel_set_of_instance(self):
+        return self._face()[3]
 
     def _free_params(self):
         """(m, no potential terms): the kinetic and gauge parts of the kernels."""
@@ -275,15 +289,15 @@ class VibratingModel(Model):
             self.potential._checked_axes(a)
         return a
 
-    def _face_energy(self, kset, y):
-        python, _, params = self._face()
+    def _face_energy(self, y):
+        python, _, params, kset = self._face()
         self._checked_axes(y)
         e = _kern.batch_energy(kset, y, params)
         return e + self.V(self.axes(y)) if python else e
 
-    def _face_generator(self, kset, y, p_offset):
+    def _face_generator(self, y, p_offset):
         """The kernel's generator; ``p_offset``: where ṗ = −∂H/∂a sits in it."""
-        python, _, params = self._face()
+        python, _, params, kset = self._face()
         self._checked_axes(y)
         f = _kern.batch_generator(kset, y, params)
         if python:
@@ -296,10 +310,10 @@ class VibratingModel(Model):
 
     def _flow_potential(self, y, tau):
         """V(a) kicks p: p ↦ p − τ ∂V/∂a (exact; kernel part 1, or ∂V/∂a from Python, see ``_face``)."""
-        python, _, params = self._face()
+        python, _, params, kset = self._face()
         self._checked_axes(y)
         if not python:
-            return _kern.batch_subflow(type(self)._kernel_set, 1, y, tau, params)
+            return _kern.batch_subflow(kset, 1, y, tau, params)
         y = np.array(y, dtype=float, copy=True)
         off = self.layout["p"][0]
         y[..., off : off + 3] -= tau * self.dV(self.block(y, "a"))

@@ -49,7 +49,7 @@ import ctypes
 import math
 import types as types_module
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import llvmlite.binding as _llvm
 import numpy as np
@@ -60,7 +60,7 @@ from numba.extending import get_cython_function_address
 __all__ = ["Kernels", "KernelSet", "kernels_for", "RIGID_BODY", "RIEMANN", "ROTATION_VIBRATION", "encode_potential",
            "potential_value", "potential_grad", "SlowPathWarning", "slow_path", "TERM_HARMONIC", "TERM_QUARTIC",
            "TERM_POLYTROPE", "TERM_SELF_ENERGY", "TERM_SURFACE", "batch_energy", "batch_generator",
-           "batch_subflow", "batch_exp_act"]
+           "batch_subflow", "batch_exp_act", "with_user_terms", "user_value", "user_grad"]
 
 _jit = njit(cache=True, error_model="numpy")
 
@@ -681,6 +681,8 @@ class KernelSet:
     chart_monitor: object = no_chart_monitor
     #: whether the model has a chart singularity to watch (``min_gap``)
     has_chart_monitor: bool = False
+    #: whether code built on these kernels may be cached on disk (False for user potentials' copies)
+    cacheable: bool = True
 
 
 RIGID_BODY = KernelSet("RigidBody", rigid_subflow, rigid_generator, rigid_exp_act, rigid_dexpinv, rigid_energy,
@@ -741,17 +743,13 @@ def _map_act_template(U, Y, out):
 _MAPS = {}
 
 
-def _mapped(template, kernel):
-    key = (template.__name__, kernel.py_func.__qualname__)
+def _mapped(template, kernel, cache=True):
+    key = (template.__name__, id(kernel))
     fn = _MAPS.get(key)
     if fn is None:
-        g = dict(template.__globals__)
-        g["_F"] = kernel
-        py = types_module.FunctionType(template.__code__, g, template.__name__)
-        py.__qualname__ = f"{template.__name__}__{kernel.py_func.__qualname__}"
-        py.__module__ = template.__module__
-        fn = _MAPS[key] = njit(cache=True, error_model="numpy")(py)
-    return fn
+        qual = f"{template.__name__}__{kernel.py_func.__qualname__}"
+        fn = _MAPS[key] = (kernel, _bound_copy(template, {"_F": kernel}, qual, cache))
+    return fn[1]
 
 
 def _rows(y, n, what):
@@ -765,7 +763,7 @@ def batch_energy(kset, y, params):
     """``kset.energy`` over the leading axes of ``y`` (..., n_state) -> (...,)."""
     batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
     out = np.empty(Y.shape[0])
-    _mapped(_map_scalar_template, kset.energy)(Y, params, out)
+    _mapped(_map_scalar_template, kset.energy, kset.cacheable)(Y, params, out)
     return out.reshape(batch)
 
 
@@ -773,7 +771,7 @@ def batch_generator(kset, y, params):
     """``kset.generator`` over the leading axes: the algebra element f(y) (..., dim)."""
     batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
     out = np.empty((Y.shape[0], kset.dim))
-    _mapped(_map_vector_template, kset.generator)(Y, params, out)
+    _mapped(_map_vector_template, kset.generator, kset.cacheable)(Y, params, out)
     return out.reshape(batch + (kset.dim,))
 
 
@@ -781,7 +779,7 @@ def batch_subflow(kset, part, y, tau, params):
     """The exact sub-flow ``part`` of ``kset`` for time ``tau`` (a number) applied to a copy of ``y``."""
     batch, Y = _rows(y, kset.n_state, f"{kset.name} state")
     Y = Y.copy()
-    _mapped(_map_subflow_template, kset.subflow)(int(part), Y, float(tau), params)
+    _mapped(_map_subflow_template, kset.subflow, kset.cacheable)(int(part), Y, float(tau), params)
     return Y.reshape(batch + (kset.n_state,))
 
 
@@ -793,8 +791,85 @@ def batch_exp_act(kset, u, y):
     _, U = _rows(np.broadcast_to(u, batch + u.shape[-1:]), kset.dim, f"{kset.name} algebra element")
     _, Y = _rows(np.broadcast_to(y, batch + y.shape[-1:]), kset.n_state, f"{kset.name} state")
     out = np.empty_like(Y)
-    _mapped(_map_act_template, kset.exp_act)(U, Y, out)
+    _mapped(_map_act_template, kset.exp_act, kset.cacheable)(U, Y, out)
     return out.reshape(batch + (kset.n_state,))
+
+
+# -- user potentials given as numba functions ---------------------------------------------------
+# A ``potentials.Custom`` made of numba functions ``value(a1, a2, a3) -> float`` and
+# ``grad(a1, a2, a3) -> (g1, g2, g3)`` takes the compiled path: the kernels that read the potential
+# (sub-flows, generator, energy) are recompiled with ``_V``/``_dV`` bound to the built-in terms plus
+# the user's functions.  These copies are not cached on disk (the user's code is not ours to key).
+_BASE_V = _BASE_DV = _USER_V = _USER_DV = None
+
+
+def _user_V_template(a0, a1, a2, params, off):
+    return _BASE_V(a0, a1, a2, params, off) + _USER_V(a0, a1, a2)
+
+
+def _user_dV_template(a0, a1, a2, params, off):
+    g0, g1, g2 = _BASE_DV(a0, a1, a2, params, off)
+    u0, u1, u2 = _USER_DV(a0, a1, a2)
+    return g0 + u0, g1 + u1, g2 + u2
+
+
+def _map_user_value_template(A, out):
+    for r in range(A.shape[0]):
+        out[r] = _F(A[r, 0], A[r, 1], A[r, 2])
+
+
+def _map_user_grad_template(A, out):
+    for r in range(A.shape[0]):
+        g0, g1, g2 = _F(A[r, 0], A[r, 1], A[r, 2])
+        out[r, 0] = g0
+        out[r, 1] = g1
+        out[r, 2] = g2
+
+
+_USER_COUNT = [0]
+
+
+def _bound_copy(template, binds, qualname, cache):
+    g = dict(template.__globals__)
+    g.update(binds)
+    py = types_module.FunctionType(template.__code__, g, template.__name__)
+    py.__qualname__ = qualname
+    py.__module__ = template.__module__
+    py.__doc__ = template.__doc__
+    return njit(cache=cache, error_model="numpy")(py)
+
+
+def with_user_terms(kset, users):
+    """``kset`` with the user potential terms ``users = ((value, grad), ...)`` (numba functions of
+    (a1, a2, a3)) added to the encoded ones: a new, uncached kernel set."""
+    V, dV = _V, _dV
+    _USER_COUNT[0] += 1
+    tag = f"user{_USER_COUNT[0]}"
+    for n, (uv, ug) in enumerate(users):
+        V = _bound_copy(_user_V_template, {"_BASE_V": V, "_USER_V": uv}, f"_user_V__{tag}_{n}", False)
+        dV = _bound_copy(_user_dV_template, {"_BASE_DV": dV, "_USER_DV": ug}, f"_user_dV__{tag}_{n}", False)
+    binds = {"_V": V, "_dV": dV}
+    new = {f: _bound_copy(getattr(kset, f).py_func, binds, f"{getattr(kset, f).py_func.__name__}__{tag}", False)
+           for f in ("subflow", "generator", "energy")}
+    return replace(kset, name=f"{kset.name}+{tag}", cacheable=False, **new)
+
+
+def _user_map(template, fn, a, shape):
+    a = np.asarray(a, dtype=np.float64)
+    flat = np.ascontiguousarray(a.reshape(-1, 3))
+    out = np.empty((flat.shape[0],) + shape)
+    _mapped(template, fn, cache=False)(flat, out)
+    return out.reshape(a.shape[:-1] + shape)
+
+
+def user_value(fn, a):
+    """A user's numba ``value(a1, a2, a3)`` over the leading axes of a (..., 3) -> (...,)."""
+    return _user_map(_map_user_value_template, fn, a, ())
+
+
+def user_grad(fn, a):
+    """A user's numba ``grad(a1, a2, a3) -> (g1, g2, g3)`` over the leading axes of a -> (..., 3)."""
+    return _user_map(_map_user_grad_template, fn, a, (3,))
 
 
 def kernels_for(model):

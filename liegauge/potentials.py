@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import elliprd, elliprf
 
+from numba.core.registry import CPUDispatcher as _CPUDispatcher
+
 from . import kernels as _k
 
 
@@ -98,6 +100,11 @@ class Potential:
         flat = [c for row in rows for c in row]
         return np.array([len(rows)] + flat, dtype=np.float64)
 
+    def kernel_users(self):
+        """User terms ``((value, grad), ...)`` of numba functions of (a1, a2, a3) that the kernels must
+        be recompiled with (``Custom``); () for the built-in potentials."""
+        return ()
+
     def slow_path_reason(self):
         """Why this potential has no compiled kernel (a sentence), or None if it has one."""
         cls = type(self)
@@ -175,6 +182,9 @@ class Sum(Potential):
     def _rows(self, mass, radius):
         return [row for t in self.terms for row in t._rows(mass, radius)]
 
+    def kernel_users(self):
+        return tuple(u for t in self.terms for u in t.kernel_users())
+
     # one kernel call for all the terms when each has a kernel; else each term on its own path
     def value(self, a, mass=1.0, radius=1.0):
         if self.slow_path_reason() is None:
@@ -237,30 +247,89 @@ class Quartic(Potential):
 
 
 class Custom(Potential):
-    """User-supplied potential from callables ``value(a)`` and ``grad(a)`` (optionally
-    ``heyoka(a_exprs)``).  Permutation invariance is checked once at construction (set
-    ``check=False`` to skip, e.g. for a potential that is only defined on part of Q)."""
+    """User-supplied potential from ``value`` and ``grad`` (optionally ``heyoka(a_exprs)``).
+
+    Two kinds:
+
+    * numba functions of the three axes (the compiled path, like the built-in potentials)::
+
+          @numba.njit
+          def value(a1, a2, a3): return 0.5 * (a1*a1 + a2*a2 + a3*a3)
+          @numba.njit
+          def grad(a1, a2, a3): return a1, a2, a3
+          V = Custom(value, grad)
+
+      The models' kernels are recompiled with these functions inlined (``liegauge.kernels.with_user_terms``).
+    * Python callables ``value(a)`` -> (...,) and ``grad(a)`` -> (..., 3) on arrays a (..., 3): the
+      models then run the generic numpy path, with a ``SlowPathWarning`` that says so.
+
+    At construction (``check=True``; ``check=False`` skips it, e.g. for a potential defined on part
+    of Q only) the potential is checked for permutation invariance (seed §2.4) and ``grad`` against
+    central finite differences of ``value`` at a = (1.3, 1.0, 0.7) (relative 1e-6: the step 1e-5
+    gives truncation ~1e-10 and round-off ~1e-11 on O(1) values, so 1e-6 only passes a right gradient).
+    """
 
     name = "custom"
+    _positive_only = False
 
     def __init__(self, value, grad, heyoka=None, check=True, name="custom"):
         if not callable(value) or not callable(grad):
-            raise ValueError("Custom potential needs callables value(a) and grad(a)")
+            raise ValueError(
+                f"Custom potential needs callables value and grad; got value={value!r}, grad={grad!r}"
+            )
+        kinds = (isinstance(value, _CPUDispatcher), isinstance(grad, _CPUDispatcher))
+        if kinds[0] != kinds[1]:
+            raise ValueError(
+                "Custom potential: give value and grad both as numba functions of (a1, a2, a3) (compiled "
+                f"path) or both as Python functions of a (..., 3); got value={value!r}, grad={grad!r}"
+            )
+        self.compiled = kinds[0]
         self._value, self._grad, self._heyoka = value, grad, heyoka
         self.name = name
         if check:
             self.check_permutation_invariance()
-            g = np.asarray(self._grad(np.array([1.3, 1.0, 0.7])))
-            if g.shape != (3,) or not np.all(np.isfinite(g)):
-                raise ValueError(f"Custom potential grad(a) must return a finite (3,) array; got {g!r}")
+            self.check_gradient()
 
     def __repr__(self):
         return f"Custom({self.name!r})"
 
+    def check_gradient(self, a=(1.3, 1.0, 0.7), rel=1e-6, step=1e-5):
+        """Raise ``ValueError`` unless ``grad`` matches central differences of ``value`` at ``a``."""
+        a = np.asarray(a, dtype=float)
+        try:
+            g = np.asarray(self.grad(a), dtype=float)
+        except Exception as exc:
+            raise ValueError(f"Custom potential {self.name!r}: grad(a) failed at a = {a.tolist()}: {exc}") from exc
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"Custom potential grad(a) must return a finite (3,) array; got {g!r}")
+        fd = np.array([(float(self.value(a + step * e)) - float(self.value(a - step * e))) / (2 * step)
+                       for e in np.eye(3)])
+        if not np.allclose(g, fd, rtol=rel, atol=rel * max(1.0, float(np.max(np.abs(fd))))):
+            raise ValueError(
+                f"Custom potential {self.name!r}: grad(a) = {g.tolist()} at a = {a.tolist()} does not match "
+                f"the finite differences of value(a), {fd.tolist()} (wrong sign or factor?)"
+            )
+
+    def slow_path_reason(self):
+        if self.compiled:
+            return None
+        return (f"Custom({self.name!r}) is pure Python; for the compiled path give value and grad as numba "
+                "@njit functions value(a1, a2, a3) -> float and grad(a1, a2, a3) -> (g1, g2, g3)")
+
+    def _rows(self, mass, radius):
+        return []
+
+    def kernel_users(self):
+        return ((self._value, self._grad),) if self.compiled else ()
+
     def value(self, a, mass=1.0, radius=1.0):
+        if self.compiled:
+            return _k.user_value(self._value, _axes(a))
         return np.asarray(self._value(_axes(a)), dtype=float)
 
     def grad(self, a, mass=1.0, radius=1.0):
+        if self.compiled:
+            return _k.user_grad(self._grad, _axes(a))
         return np.asarray(self._grad(_axes(a)), dtype=float)
 
     def heyoka(self, a, mass=1.0, radius=1.0):

@@ -142,7 +142,7 @@ class RiemannEllipsoid(VibratingModel):
 
     def energy(self, y):
         """H(a, p, L, C) = T + V(a) (SPEC §2; ``riemann_energy``)."""
-        return self._face_energy(_kern.RIEMANN, y)
+        return self._face_energy(y)
 
     def L_lab(self, y):
         """Laboratory angular momentum ``Rᵗ L`` (conserved)."""
@@ -181,12 +181,12 @@ class RiemannEllipsoid(VibratingModel):
     def dH_da(self, y):
         """∂H/∂a at fixed (p, L, C) (= −ṗ of ``generator``)."""
         # not self.generator: subclasses (the incompressible model) add forces to it
-        return -self._face_generator(_kern.RIEMANN, y, 9)[..., 9:12]
+        return -self._face_generator(y, 9)[..., 9:12]
 
     def generator(self, y):
         """Lie-algebra form ẏ = f(y)·y on SO(3) × G × R⁶: f = (ω, λ, ȧ, ṗ) = (∂H/∂L, −∂H/∂C, ∂H/∂p, −∂H/∂a)
         (``riemann_generator``)."""
-        return self._face_generator(_kern.RIEMANN, y, 9)
+        return self._face_generator(y, 9)
 
     def exp_act(self, u, y):
         """``exp(u)·y`` for u = (ω-part, λ-part, v) in so(3) × so(3) × R⁶ (``riemann_exp_act``)."""

@@ -61,7 +61,7 @@ class RotationVibration(VibratingModel):
 
     def energy(self, y):
         """H = |p|²/2m + Σ L_k²/(2 I_k(a)) + V(a) (``Eq.(kineticrv)``; ``rotvib_energy``)."""
-        return self._face_energy(_kern.ROTATION_VIBRATION, y)
+        return self._face_energy(y)
 
     def L_lab(self, y):
         return np.einsum("...ji,...j->...i", self.R(y), self.L(y))
@@ -76,11 +76,11 @@ class RotationVibration(VibratingModel):
     def dH_da(self, y):
         """∂H/∂a at fixed (p, L) (= −ṗ of ``generator``)."""
         # not self.generator: subclasses add forces to it
-        return -self._face_generator(_kern.ROTATION_VIBRATION, y, 6)[..., 6:9]
+        return -self._face_generator(y, 6)[..., 6:9]
 
     def generator(self, y):
         """f = (ω, ȧ, ṗ) with ω_k = L_k/I_k(a), ṗ = −∂H/∂a (``rotvib_generator``)."""
-        return self._face_generator(_kern.ROTATION_VIBRATION, y, 6)
+        return self._face_generator(y, 6)
 
     def exp_act(self, u, y):
         """``exp(u)·y`` for u = (ω-part, v) in so(3) × R⁶ (``rotvib_exp_act``)."""

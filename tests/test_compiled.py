@@ -265,7 +265,7 @@ def test_every_builtin_potential_has_kernels_and_python_physics_falls_back_with_
             return 2.0 * super().grad(a, mass, radius)
 
     custom = P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: np.asarray(a, float))
-    for pot, why in ((custom, "Custom implements value/grad in Python"),
+    for pot, why in ((custom, r"Custom\('custom'\) is pure Python"),
                      (Overridden(1.0), "Overridden implements value/grad in Python"),
                      (P.Harmonic(1.0) + custom, r"its term Custom\('custom'\)")):
         with pytest.warns(lg.kernels.SlowPathWarning, match=why):
@@ -623,3 +623,45 @@ def test_solve_without_kernels_uses_numpy(monkeypatch):
     y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5))
     sol = itg.solve(model, y0, t_end=0.02, h=0.01, method="Strang")
     assert sol.success and "fast_path" not in sol.stats
+
+
+# -- user potentials given as numba functions take the compiled path ------------------------------
+def test_numba_custom_potential_runs_compiled_and_matches_the_builtin_it_restates():
+    """A Custom made of numba functions of (a1, a2, a3) is inlined into the kernels: solve takes the
+    compiled path, and the run equals the one with the built-in potentials it restates (harmonic +
+    polytrope) to round-off (the same arithmetic in another order: ≤ RUN_RTOL)."""
+    import numba
+
+    import integrators as itg
+
+    @numba.njit
+    def value(a1, a2, a3):
+        return 0.5 * (a1 * a1 + a2 * a2 + a3 * a3) + 0.1 * (a1 * a2 * a3) ** (-2.0 / 3.0)
+
+    @numba.njit
+    def grad(a1, a2, a3):
+        u = 0.1 * (a1 * a2 * a3) ** (-2.0 / 3.0)
+        return a1 - 2.0 / 3.0 * u / a1, a2 - 2.0 / 3.0 * u / a2, a3 - 2.0 / 3.0 * u / a3
+
+    user = lg.RiemannEllipsoid(potential=P.Custom(value, grad) + P.Polytrope(0.5, 5 / 3))
+    builtin = lg.RiemannEllipsoid(potential=P.Harmonic(1.0) + P.Polytrope(0.1, 5 / 3) + P.Polytrope(0.5, 5 / 3))
+    y0 = user.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
+    assert_close(user.energy(y0), builtin.energy(y0), KERNEL_RTOL, "energy")
+    assert_close(user.generator(y0), builtin.generator(y0), KERNEL_RTOL, "generator")
+    for method in ("Strang", "RKMK4"):
+        a = itg.solve(user, y0, 0.5, h=0.01, method=method)  # (near a1 = a2 at t ≈ 0.56: the guard stops it)
+        b = itg.solve(builtin, y0, 0.5, h=0.01, method=method)
+        assert "user" in a.stats["fast_path"] and a.success
+        assert_close(a.states, b.states, RUN_RTOL, f"{method} run")
+
+
+def test_custom_gradient_is_checked_against_finite_differences():
+    import numba
+
+    with pytest.raises(ValueError, match="does not match the finite differences"):
+        P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: -np.asarray(a, float))
+    with pytest.raises(ValueError, match="does not match the finite differences"):
+        P.Custom(numba.njit(lambda a1, a2, a3: 0.5 * (a1 * a1 + a2 * a2 + a3 * a3)),
+                 numba.njit(lambda a1, a2, a3: (2 * a1, 2 * a2, 2 * a3)))
+    with pytest.raises(ValueError, match="both as numba functions"):
+        P.Custom(numba.njit(lambda a1, a2, a3: a1), lambda a: a)
