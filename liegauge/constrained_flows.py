@@ -31,69 +31,57 @@ and S with C).
 
 ``IncompressibleRiemannEllipsoid`` itself keeps ``subflows = {}`` (its tests pin that); the model
 carrying these sub-flows is ``ConstrainedRiemannEllipsoid`` (same state, rhs, invariants).
+
+Implementation (issue 10): the sub-flows are the compiled kernels of ``liegauge.kernels_constrained``
+(``constrained_subflow``; ``model.kernels`` hands them to ``integrators.solve``'s compiled path);
+``subflows[name](y, τ)`` evaluates the same kernel row by row, so the two paths cannot disagree.
+The only numpy left is the gradient ∂V/∂a of a potential with no compiled encoding (SelfGravity,
+Coulomb and SurfaceTension until ``liegauge.kernels.encode_potential`` learns them; Custom), which
+the V sub-flow then takes from ``potential.grad`` and projects in the kernel; ``model.kernels`` is
+None for those, so ``solve`` walks the plan in Python, over the same kernels.  The geodesic drift
+counts its substeps per state (an ensemble member's flow does not depend on the other members).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._model import rotate_vec
-from .incompressible import IncompressibleRiemannEllipsoid
-
-def _kahan_li8():
-    """Kahan & Li (1997) s17odr8a, from the one stored table (integrators.splitting.KAHANLI8);
-    imported lazily so that ``import liegauge`` does not load the integrators package."""
-    from integrators.splitting import KAHANLI8
-
-    return KAHANLI8.gammas
-
-#: Newton on c(a + τp/m + ν g(a)) = 0 stops when the correction is below this multiple of
-#: machine epsilon times the scale of a (converged to round-off; Newton is quadratic there)
-_NEWTON_EPS = 4.0
-_NEWTON_MAXIT = 50
-
-
-def constraint_gradient(a):
-    """g = ∇(a1 a2 a3) = (a2a3, a1a3, a1a2)."""
-    a = np.asarray(a, dtype=float)
-    return np.stack([a[..., 1] * a[..., 2], a[..., 0] * a[..., 2], a[..., 0] * a[..., 1]], axis=-1)
-
-
-def project_tangent(a, v):
-    """Π_a v = v − (g·v)/(g·g) g: the component of v tangent to a1a2a3 = const at a (Euclidean)."""
-    g = constraint_gradient(a)
-    return v - (np.sum(g * v, axis=-1) / np.sum(g * g, axis=-1))[..., None] * g
+from .incompressible import _NO_FORCE, IncompressibleRiemannEllipsoid, _compiled
 
 
 def rattle_drift(a, p, tau, m, volume):
-    """One RATTLE step of the free motion (K = |p|²/2m) on a1a2a3 = volume; returns (a', p').
+    """One RATTLE step of the free motion (K = |p|²/2m) on a1a2a3 = volume; returns (a', p')
+    (the compiled kernel ``kernels_constrained.rattle``, row by row over the leading axes).
 
     Raises ``ValueError`` when Newton does not converge (the step leaves the branch of the surface,
     e.g. τ far beyond the curvature scale)."""
     a = np.asarray(a, dtype=float)
     p = np.asarray(p, dtype=float)
-    if tau == 0.0:
-        return a.copy(), p.copy()
-    g0 = constraint_gradient(a)
-    base = a + (tau / m) * p
-    nu = np.zeros(a.shape[:-1])
-    scale = np.max(np.abs(a), axis=-1)
-    for _ in range(_NEWTON_MAXIT):
-        an = base + nu[..., None] * g0
-        f = np.prod(an, axis=-1) - volume
-        df = np.sum(constraint_gradient(an) * g0, axis=-1)
-        d = f / df
-        nu = nu - d
-        if np.all(np.abs(d) * np.max(np.abs(g0), axis=-1) <= _NEWTON_EPS * np.finfo(float).eps * scale):
-            break
-    else:
+    batch = np.broadcast_shapes(a.shape, p.shape)[:-1]
+    Y = np.zeros((int(np.prod(batch, dtype=int)), 30))
+    Y[:, 18:21] = np.broadcast_to(a, batch + (3,)).reshape(-1, 3)
+    Y[:, 21:24] = np.broadcast_to(p, batch + (3,)).reshape(-1, 3)
+    KC = _compiled()
+    # the Zero potential: K does not read it; m, volume and the drift kind go in the tail of params
+    params = np.concatenate([[float(m), 0.0], [0.0, float(volume), float(KC.DRIFT_RATTLE), 1.0]])
+    _raise_on_failure(KC.subflow_rows(0, Y, float(tau), params, _NO_FORCE, False), KC, Y.shape[0])
+    return Y[:, 18:21].reshape(batch + (3,)), Y[:, 21:24].reshape(batch + (3,))
+
+
+def _raise_on_failure(result, KC, n_rows):
+    row, code, x1, x2 = result
+    if row < 0:
+        return
+    where = f" (ensemble member {row}, flat index)" if n_rows > 1 else ""
+    if code == KC.NEWTON_FAILED:
         raise ValueError(
-            f"RATTLE drift: Newton for the constraint multiplier did not converge in {_NEWTON_MAXIT} "
-            f"iterations (residual {np.max(np.abs(f)):.3g}; step τ = {tau!r} too large for the surface's curvature)"
+            f"RATTLE drift: Newton for the constraint multiplier did not converge in {KC.NEWTON_MAXIT} "
+            f"iterations (residual {x1:.3g}; step τ = {x2!r} too large for the surface's curvature){where}"
         )
-    a1 = base + nu[..., None] * g0
-    phalf = (m / tau) * (a1 - a)
-    return a1, project_tangent(a1, phalf)
+    raise ValueError(
+        f"geodesic drift: τ = {x2!r} would need {x1:.3g} Kahan–Li substeps (more than {KC.MAX_SUBSTEPS}): "
+        f"the velocity |p|/(m min a) is out of range for this step{where}"
+    )
 
 
 class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
@@ -133,10 +121,8 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
             raise ValueError(f"geodesic_substep must be a positive number; got {geodesic_substep!r}")
         self.drift = drift
         self.geodesic_substep = geodesic_substep
-        self.subflows = {"K": self._flow_constrained_kinetic, "V": self._flow_constrained_potential}
-        for k in range(3):
-            self.subflows[f"h{k + 1}"] = self._make_constrained_axis_flow(k)
-        self.splitting = ("K", "V", "h1", "h2", "h3")
+        self.splitting = ("K", "V", "h1", "h2", "h3")  # the part order of kernels_constrained.CONSTRAINED
+        self.subflows = {name: self._make_subflow(name, part) for part, name in enumerate(self.splitting)}
 
     def __repr__(self):
         return (
@@ -145,43 +131,44 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
         )
 
     # -- sub-flows ------------------------------------------------------------------------
-    def _flow_constrained_kinetic(self, y, tau):
-        """Drift on a1a2a3 = volume (RATTLE, or the geodesic flow by composed RATTLE)."""
-        y = np.array(y, dtype=float, copy=True)
-        a, p = self.axes(y), self.p(y)
-        if self.drift == "rattle":
-            a, p = rattle_drift(a, p, tau, self.m, self.volume)
-        else:
-            turn = float(np.max(np.abs(tau) * np.linalg.norm(p, axis=-1) / (self.m * np.min(np.abs(a), axis=-1))))
-            n = max(1, int(np.ceil(turn / self.geodesic_substep)))
-            sub = tau / n
-            for _ in range(n):
-                for gam in _kahan_li8():
-                    a, p = rattle_drift(a, p, gam * sub, self.m, self.volume)
-        oa, op = self.layout["a"][0], self.layout["p"][0]
-        y[..., oa : oa + 3] = a
-        y[..., op : op + 3] = p
-        return y
-
-    def _flow_constrained_potential(self, y, tau):
-        """p ↦ p − τ Π_a ∂V/∂a (exact: a is fixed, the projected force constant)."""
-        y = np.array(y, dtype=float, copy=True)
-        a = self.axes(y)
-        op = self.layout["p"][0]
-        y[..., op : op + 3] -= tau * project_tangent(a, np.asarray(self.dV(a), dtype=float))
-        return y
-
-    def _make_constrained_axis_flow(self, k):
+    def _make_subflow(self, name, part):
         def flow(y, tau):
-            """Exact flow of h_k on the constraint manifold: the rotations of ``RiemannEllipsoid``'s
-            h_k flow, and the kick −τ Π_a ∂h_k/∂a (constant along the flow: a, L_k, C_k fixed)."""
-            a, L, C, p = self.axes(y), self.L(y), self.C(y), self.p(y)
-            Q1, Q2, dh = self._axis_flow_parts(y, k, tau)
-            p = p - tau * project_tangent(a, dh)
-            return self.pack(R=Q1 @ self.R(y), S=Q2 @ self.S(y), a=a, p=p, L=rotate_vec(Q1, L), C=rotate_vec(Q2, C))
+            return self._run_subflow(part, y, tau)
 
-        flow.__name__ = f"h{k + 1}"
+        flow.__name__ = name
+        flow.__doc__ = f"Sub-flow {name} on the constraint manifold (module docstring): the compiled kernel " \
+                       f"``kernels_constrained.constrained_subflow`` (part {part}), row by row over the batch."
         return flow
 
+    def _run_subflow(self, part, y, tau):
+        """Apply ``constrained_subflow(part, ·, τ)`` to a copy of y (..., 30).
 
-__all__ = ["ConstrainedRiemannEllipsoid", "constraint_gradient", "project_tangent", "rattle_drift"]
+        For a potential with no compiled encoding (``_kernel_params`` says so: SelfGravity before it
+        gets one, Custom, a subclass overriding ``dV``) the V kick takes ∂V/∂a from numpy and the
+        kernel projects it; K, h1, h2, h3 do not read the potential and are compiled in every case."""
+        Y = np.array(y, dtype=float, order="C", copy=True)
+        self.block(Y, "a")  # shape check with the model's words
+        flat = Y.reshape(-1, self.n_state)
+        params, compiled = self._kernel_params()
+        KC = _compiled()
+        tau = float(tau)
+        if part == 1 and not compiled:
+            G = np.ascontiguousarray(np.broadcast_to(self.dV(flat[:, 18:21]), (flat.shape[0], 3)), dtype=float)
+            res = KC.subflow_rows(part, flat, tau, params, G, True)
+        else:
+            res = KC.subflow_rows(part, flat, tau, params, _NO_FORCE, False)
+        _raise_on_failure(res, KC, flat.shape[0])
+        return Y
+
+    @property
+    def kernels(self):
+        """The compiled kernels (``kernels_constrained.CONSTRAINED``: these sub-flows, and the
+        generator for RKMK) when the potential has a compiled encoding; None otherwise and for
+        subclasses (they may change the physics), and ``integrators.solve`` takes the numpy path
+        (which evaluates the same kernels through ``subflows``)."""
+        if type(self) is not ConstrainedRiemannEllipsoid:
+            return None
+        return _compiled().constrained_kernels(self)
+
+
+__all__ = ["ConstrainedRiemannEllipsoid", "rattle_drift"]

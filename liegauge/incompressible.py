@@ -33,8 +33,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._model import positive_scalar
+from ._model import VibratingModel, positive_scalar
 from .riemann import RiemannEllipsoid
+
+_NO_FORCE = np.empty((0, 3))
+
+
+def _compiled():
+    """``liegauge.kernels_constrained`` (the compiled implementation), imported on first use so that
+    ``import liegauge`` does not load numba (as ``Model.kernels``)."""
+    from . import kernels_constrained
+
+    return kernels_constrained
 
 
 class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
@@ -110,13 +120,9 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
         return y
 
     def multiplier(self, y):
-        """The pressure multiplier μ (closed form, module docstring); μ a1a2a3 = Π = ∫ p dV."""
-        a, p = self.axes(y), self.p(y)
-        F = -self.dH_da(y)
-        P = np.prod(a, axis=-1)
-        gdot = np.sum(p / (self.m * a), axis=-1)
-        num = np.sum(p * p / (self.m * a * a), axis=-1) - self.m * gdot * gdot - np.sum(F / a, axis=-1)
-        return num / (P * np.sum(1.0 / (a * a), axis=-1))
+        """The pressure multiplier μ (closed form, module docstring); μ a1a2a3 = Π = ∫ p dV.
+        Evaluated by the compiled generator (``kernels_constrained.generator_rows``)."""
+        return self._generator_and_multiplier(y)[1]
 
     def pressure_integral(self, y):
         """Π = μ a1 a2 a3 = ∫ p dV (energy units)."""
@@ -131,12 +137,48 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
 
     # -- vector fields ---------------------------------------------------------------------
     def generator(self, y):
-        """As ``RiemannEllipsoid.generator`` with ṗ = −∂H/∂a + μ P/a (the constraint force)."""
-        f = np.array(super().generator(y), dtype=float, copy=True)
-        a = self.axes(y)
-        mu = self.multiplier(y)
-        f[..., 9:12] += (mu * np.prod(a, axis=-1))[..., None] / a
-        return f
+        """As ``RiemannEllipsoid.generator`` with ṗ = −∂H/∂a + μ P/a (the constraint force): the
+        compiled kernel ``kernels_constrained.incompressible_generator`` evaluated row by row."""
+        return self._generator_and_multiplier(y)[0]
+
+    def _generator_and_multiplier(self, y):
+        """(f, μ) by ``kernels_constrained.generator_rows``.  For a potential with no compiled
+        encoding (``SelfGravity``, ``Coulomb``, ``SurfaceTension`` until they get one, ``Custom``,
+        or a subclass overriding ``dV``) ∂V/∂a comes from numpy (``self.dV``) and the kernel adds
+        everything else; that gradient is the only numpy left on this path."""
+        y = np.asarray(y, dtype=float)
+        self.block(y, "a")  # shape check with the model's words
+        batch = y.shape[:-1]
+        Y = np.ascontiguousarray(y.reshape(-1, self.n_state))
+        params, compiled = self._kernel_params()
+        out = np.empty((Y.shape[0], 12))
+        mu = np.empty(Y.shape[0])
+        if compiled:
+            _compiled().generator_rows(Y, params, _NO_FORCE, False, out, mu)
+        else:
+            G = np.ascontiguousarray(np.broadcast_to(self.dV(Y[:, 18:21]), (Y.shape[0], 3)), dtype=float)
+            _compiled().generator_rows(Y, params, G, True, out, mu)
+        return out.reshape(batch + (12,)), mu.reshape(batch)[()]
+
+    def _kernel_params(self):
+        """(params, potential compiled?) of ``kernels_constrained.model_params``, cached per set of
+        model attributes (they are plain attributes a user may change)."""
+        key = (self.potential, self.mass, self.radius, self.volume, getattr(self, "drift", None),
+               getattr(self, "geodesic_substep", None), type(self).dV is VibratingModel.dV)
+        cached = self.__dict__.get("_params_cache")
+        if cached is None or cached[0] != key:
+            cached = (key, _compiled().model_params(self, compiled_potential=key[-1]))
+            self.__dict__["_params_cache"] = cached
+        return cached[1]
+
+    @property
+    def kernels(self):
+        """The compiled kernels (``kernels_constrained.INCOMPRESSIBLE``: RKMK with the constraint
+        force) when the potential has a compiled encoding; None otherwise and for subclasses (they
+        may change the physics), and ``integrators.solve`` takes the numpy path."""
+        if type(self) is not IncompressibleRiemannEllipsoid:
+            return None
+        return _compiled().incompressible_kernels(self)
 
     # rhs (inherited) is built from generator, so it carries the constraint force too.
 
