@@ -78,6 +78,11 @@ def _raise_on_failure(result, KC, n_rows):
             f"RATTLE drift: Newton for the constraint multiplier did not converge in {KC.NEWTON_MAXIT} "
             f"iterations (residual {x1:.3g}; step τ = {x2!r} too large for the surface's curvature){where}"
         )
+    if code == KC.LEFT_BRANCH:
+        raise ValueError(
+            f"RATTLE drift: the step τ = {x2!r} lands on another branch of the constraint surface (an axis "
+            f"passes through zero: min a'_i/a_i = {x1:.3g}); τ is too large for the surface's curvature{where}"
+        )
     raise ValueError(
         f"geodesic drift: τ = {x2!r} would need {x1:.3g} Kahan–Li substeps (more than {KC.MAX_SUBSTEPS}): "
         f"the velocity |p|/(m min a) is out of range for this step{where}"

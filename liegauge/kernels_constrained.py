@@ -30,8 +30,9 @@ encoding's length.  γ are the Kahan–Li coefficients of ``integrators.splittin
 stored table); ``drift`` is ``DRIFT_RATTLE`` or ``DRIFT_GEODESIC``.
 
 Failures never raise inside compiled code: the K kernel returns ``(code, x1, x2)`` — ``OK``;
-``NEWTON_FAILED`` (x1 = |c| residual, x2 = the RATTLE step τ), or ``TOO_MANY_SUBSTEPS`` (x1 = the
-substep count asked for) — and sets a, p to NaN, so a compiled run reports ``diverged`` and the
+``NEWTON_FAILED`` (x1 = |c| residual, x2 = the RATTLE step τ), ``LEFT_BRANCH`` (the root takes an
+axis through zero: x1 = min a'_i/a_i) or ``TOO_MANY_SUBSTEPS`` (x1 = the substep count asked for) —
+and sets a, p to NaN, so a compiled run reports ``diverged`` and the
 numpy wrapper (``subflow_rows``) raises ``ValueError`` with the reason.  The other parts return
 ``(OK, 0, 0)``; the executors discard the return value.
 
@@ -96,7 +97,7 @@ def _jit(fn):
 #: drift codes (``params[-2]``)
 DRIFT_RATTLE, DRIFT_GEODESIC = 0, 1
 #: return codes of ``constrained_subflow``
-OK, NEWTON_FAILED, TOO_MANY_SUBSTEPS = 0, 1, 2
+OK, NEWTON_FAILED, TOO_MANY_SUBSTEPS, LEFT_BRANCH = 0, 1, 2, 3
 #: Newton on the cubic stops when the correction moves a by at most this multiple of machine
 #: epsilon times max|a| (converged to round-off: Newton is quadratic there, so the step after a
 #: correction of a few ulps changes nothing representable)
@@ -149,7 +150,8 @@ def rattle(y, tau, m, V0):
 
     a' = a + τp/m + ν g(a), ν by Newton on the cubic c(ν) = Π_i(b_i + ν g_i) − V0 (b = a + τp/m)
     until the correction moves a by ≤ ``NEWTON_EPS`` ulps of max|a|; p' = Π_{a'} m(a' − a)/τ.
-    Returns ``(OK, 0, 0)`` or ``(NEWTON_FAILED, |c|, τ)`` (a, p set to NaN).
+    Returns ``(OK, 0, 0)``, ``(NEWTON_FAILED, |c|, τ)`` or, when the root found takes an axis
+    through zero, ``(LEFT_BRANCH, min_i a'_i/a_i, τ)`` (a, p set to NaN on failure).
     """
     if tau == 0.0:
         return OK, 0.0, 0.0
@@ -183,6 +185,11 @@ def rattle(y, tau, m, V0):
     x0 = b0 + nu * g0
     x1 = b1 + nu * g1
     x2 = b2 + nu * g2
+    # a motion on a1a2a3 = V0 > 0 never takes an axis through zero; a root with a sign change (or a
+    # zero axis, where the stop test can be met with c ≠ 0) lies on another branch of the surface
+    if not (x0 * a0 > 0.0 and x1 * a1 > 0.0 and x2 * a2 > 0.0):
+        _fail(y)
+        return LEFT_BRANCH, min(x0 / a0, min(x1 / a1, x2 / a2)), tau
     r = m / tau
     p0, p1, p2 = _tangent(x0, x1, x2, r * (x0 - a0), r * (x1 - a1), r * (x2 - a2))
     y[18] = x0

@@ -196,3 +196,204 @@ def test_harmonic_trap_model_also_runs():
     inv = model.invariants(sol.states)
     assert np.max(np.abs(inv["volume_error"])) <= 1e-13
     assert rel_dev(inv["casimir_L"]) <= 1e-12
+
+
+# ------------------------------------------------------------------------------------------
+# the compiled path (issue 10): liegauge/kernels_constrained.py through integrators.solve
+# ------------------------------------------------------------------------------------------
+# Potentials with a compiled encoding (liegauge.kernels.encode_potential); SelfGravity above runs
+# the same kernels from Python (model.kernels is None until it gets an encoding).  k = 0.1: the
+# harmonic-trap case of test_harmonic_trap_model_also_runs (min gap 0.058 over t = 200).
+TRAP = lg.potentials.Harmonic(k=0.1)
+
+
+def harmonic_custom():
+    """The trap as a Custom potential: no compiled encoding, so ∂V/∂a comes from numpy."""
+    return lg.potentials.Custom(lambda a: 0.05 * np.sum(np.square(a), axis=-1), lambda a: 0.1 * np.asarray(a, float))
+
+
+def incompressible(potential=TRAP):
+    return lg.IncompressibleRiemannEllipsoid(potential=potential, volume=1.0)
+
+
+def solve_numpy(model, y0, *args, **kwargs):
+    """solve() on its numpy path (no fast-path hooks): PlanStepper walking ``model.subflows``."""
+    from integrators import solver
+
+    hooks = solver.FAST_PATHS[:]
+    solver.FAST_PATHS.clear()
+    try:
+        return integrators.solve(model, y0, *args, **kwargs)
+    finally:
+        solver.FAST_PATHS.extend(hooks)
+
+
+#: (method, model factory, part order) of the compiled-path tests
+COMPILED_CASES = [
+    ("Strang", lambda: make_model("rattle", TRAP), None),
+    ("Strang", lambda: make_model("geodesic", TRAP), None),
+    ("Yoshida4", lambda: make_model("rattle", TRAP), ("V", "h1", "h2", "h3", "K")),  # K last: see the module
+    ("Yoshida4", lambda: make_model("geodesic", TRAP), None),
+    ("RKMK4", incompressible, None),
+]
+COMPILED_IDS = ["Strang-rattle", "Strang-geodesic", "Yoshida4-rattle", "Yoshida4-geodesic", "RKMK4-incompressible"]
+
+
+def test_kernels_only_for_compiled_potentials_and_exact_classes():
+    model = make_model("geodesic", TRAP)
+    assert model.kernels.name == "ConstrainedRiemannEllipsoid"
+    assert incompressible().kernels.name == "IncompressibleRiemannEllipsoid"
+    assert make_model("geodesic", harmonic_custom()).kernels is None
+    assert incompressible(harmonic_custom()).kernels is None
+
+    class MyEllipsoid(ConstrainedRiemannEllipsoid):  # a subclass may change the physics
+        pass
+
+    assert MyEllipsoid(potential=TRAP).kernels is None
+
+
+@pytest.mark.parametrize("method, make, order", COMPILED_CASES, ids=COMPILED_IDS)
+def test_solve_takes_the_compiled_path_and_matches_the_python_walk(method, make, order):
+    """The compiled path is taken, and it reproduces solve()'s numpy path, which walks the plan (or
+    RKMK's stages) in Python over the same kernels.  Splittings: the same kernel in both, measured
+    identical to the bit; RKMK4: the numpy path's exp/dexpinv are numpy's (only the generator is
+    shared), measured 4.9e-14 after 1000 steps.  Tolerance 2e-12 relative: RUN_RTOL of
+    tests/test_compiled.py (round-off carried along a trajectory)."""
+    model = make()
+    y0 = off_equilibrium_state(model)
+    kw = dict(h=0.02, method=method, order=order, save_every=10)
+    sol = integrators.solve(model, y0, 20.0, **kw)
+    assert sol.status == "success", sol.message
+    assert sol.stats["fast_path"] == f"numba ({model.kernels.name} kernels)"
+    ref = solve_numpy(model, y0, 20.0, **kw)
+    assert "fast_path" not in ref.stats
+    assert ref.message == sol.message and np.array_equal(ref.t, sol.t)
+    assert np.max(np.abs(sol.states - ref.states)) <= 2e-12 * np.max(np.abs(ref.states))
+
+
+@pytest.mark.parametrize("drift", ["rattle", "geodesic"])
+def test_compiled_run_keeps_constraint_and_invariants_over_ten_thousand_steps(drift):
+    """Compiled Strang, h = 0.02, 10⁴ steps.  Volume error ≤ 4e-15: the Newton stop (4 ulp of max a ≈
+    1.3 in a; the kicks and rotations do not move a) plus the rounding of a1a2a3 (measured 6.7e-16);
+    Σ ȧ/a ≤ 1e-14 (g·p = 0 to the round-off of the projections; measured 1.4e-16; an unprojected kick
+    gives ~1e-2); L_lab, K, |L|², |C|² ≤ 1e-13 relative (brief; only exact rotations touch R, S, L, C,
+    and each changes a norm by ~1 ulp: a random walk ~√(10⁵ rotations) ulp ≈ 4e-14, measured ≤ 4.9e-14)."""
+    model = make_model(drift, TRAP)
+    sol = integrators.solve(model, off_equilibrium_state(model), 200.0, h=0.02, method="Strang")
+    assert sol.status == "success", sol.message
+    assert "fast_path" in sol.stats and sol.stats["steps"] == 10_000
+    inv = model.invariants(sol.states)
+    assert np.max(np.abs(inv["volume_error"])) <= 4e-15
+    assert np.max(np.abs(inv["volume_rate"])) <= 1e-14
+    for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
+        assert rel_dev(inv[key]) <= 1e-13, (key, rel_dev(inv[key]))
+
+
+def test_compiled_rkmk4_keeps_the_group_invariants_over_ten_thousand_steps():
+    """RKMK4 on the incompressible model, compiled, h = 0.02, 10⁴ steps: every update is a group
+    element acting on the state, so L_lab, K and the Casimirs hold to round-off (≤ 1e-13 as above;
+    measured ≤ 1.6e-14), while the constraint is kept only to the method's order: the multiplier
+    keeps P̈ = 0, so the O(h⁴) velocity defects of the steps add up to a linear drift of the volume
+    (measured 2.5e-5 at t = 200, not round-off: what ``project=True`` of test_constraint_projection.py
+    is for; bounds 1e-10 and 1e-3 bracket it by orders of magnitude)."""
+    model = incompressible()
+    sol = integrators.solve(model, off_equilibrium_state(model), 200.0, h=0.02, method="RKMK4")
+    assert sol.status == "success", sol.message
+    assert "fast_path" in sol.stats and sol.stats["steps"] == 10_000
+    inv = model.invariants(sol.states)
+    for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
+        assert rel_dev(inv[key]) <= 1e-13, (key, rel_dev(inv[key]))
+    assert 1e-10 < np.max(np.abs(inv["volume_error"])) < 1e-3
+
+
+def test_compiled_harmonic_equilibrium_stays_put():
+    """The trap's rigidly rotating equilibrium b/a = 0.6, c/a = 0.5 (``equilibria.harmonic``; the
+    compiled counterpart of the Jacobi test above, whose SelfGravity is not compiled yet), compiled
+    Strang with the geodesic drift at h = 0.02 for 10⁴ steps: a fixed point of the step up to the
+    equilibrium's certified force residual, as for Jacobi (tolerance 1e-9, ``RelativeEquilibrium.state``;
+    measured 0: the axes do not move by one ulp); an O(h²) modified-equilibrium offset would be ≈ 1e-3."""
+    model = make_model("geodesic", lg.potentials.Harmonic(k=1.0))
+    y0 = lg.equilibria.harmonic(0.6, 0.5).state(model)
+    sol = integrators.solve(model, y0, 200.0, h=0.02, method="Strang", save_every=100)
+    assert sol.status == "success", sol.message
+    assert "fast_path" in sol.stats
+    a = model.axes(sol.states)
+    assert np.max(np.abs(a - a[0]) / a[0]) <= 1e-9
+
+
+@pytest.fixture(scope="module")
+def trap_reference():
+    """DOP853 at rtol = atol = 1e-13 on the trap model's rhs (the closed-form multiplier, compiled
+    generator; independent of the sub-flows), T = 2; its error is below the smallest method error
+    measured (5.2e-8)."""
+    model = make_model("geodesic", TRAP)
+    y0 = off_equilibrium_state(model)
+    T = 2.0
+    ref = solve_ivp(model.flat_rhs, (0.0, T), y0, method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
+    return y0, T, ref
+
+
+@pytest.mark.parametrize(
+    "method, make, order, expected",
+    [(m, mk, o, e) for (m, mk, o), e in zip(COMPILED_CASES, (2, 2, 4, 4, 4))],
+    ids=COMPILED_IDS,
+)
+def test_compiled_convergence_order(trap_reference, method, make, order, expected):
+    """Fitted order of the compiled runs, as ``test_convergence_order``: slope of log(max error at
+    T = 2) vs log h over h = 0.1, 0.05, 0.025 within 0.35 of the declared order (STYLE.md).  Measured:
+    Strang 2.00 (both drifts), Yoshida4 4.01 (both), RKMK4 4.08."""
+    y0, T, ref = trap_reference
+    model = make()
+    hs = [0.1, 0.05, 0.025]
+    errs = []
+    for h in hs:
+        sol = integrators.solve(model, y0, T, h=h, method=method, order=order)
+        assert "fast_path" in sol.stats and sol.status == "success", sol.message
+        errs.append(np.max(np.abs(sol.y_final - ref)))
+    slope = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert abs(slope - expected) <= 0.35, (errs, slope)
+
+
+def test_uncompiled_potential_takes_numpy_gradient_only():
+    """A potential with no compiled encoding (the trap written as Custom) runs the same kernels with
+    ∂V/∂a from numpy: its sub-flows, generator and multiplier agree with the compiled trap's to round-off
+    (≤ 1e-15: the same arithmetic but for the order of two additions in the generator; measured 0 for
+    the sub-flows, 2e-17 for the generator), and solve() runs it on the numpy path (no fast_path) to
+    the compiled trap's trajectory (2e-12, as above; measured identical)."""
+    compiled, custom = make_model("geodesic", TRAP), make_model("geodesic", harmonic_custom())
+    y0 = off_equilibrium_state(compiled)
+    Y = np.stack([y0, compiled.subflows["h3"](y0, 0.3)])  # a batch
+    for name in compiled.subflows:
+        assert np.max(np.abs(custom.subflows[name](Y, 0.1) - compiled.subflows[name](Y, 0.1))) <= 1e-15, name
+    assert np.max(np.abs(custom.generator(Y) - compiled.generator(Y))) <= 1e-15
+    assert np.max(np.abs(custom.multiplier(Y) - compiled.multiplier(Y))) <= 1e-15
+    # the V kick is projected: the volume rate Σ ȧ/a stays 0 to a few ulps of its terms (|ȧ/a| ≲ 0.5;
+    # the unprojected kick −τ∇V = −0.1 τ a would give Σ ȧ/a = −0.1 τ · 3/m = −0.75)
+    assert abs(custom.constraint_residual(custom.subflows["V"](y0, 0.5))[1]) <= 1e-15
+    a_sol = integrators.solve(custom, y0, 20.0, h=0.02, method="Strang", save_every=100)
+    b_sol = integrators.solve(compiled, y0, 20.0, h=0.02, method="Strang", save_every=100)
+    assert "fast_path" not in a_sol.stats and "fast_path" in b_sol.stats
+    assert np.max(np.abs(a_sol.states - b_sol.states)) <= 2e-12 * np.max(np.abs(b_sol.states))
+
+
+def test_drift_failures_are_errors_and_statuses():
+    """A drift far beyond the surface's curvature scale: ValueError from the sub-flow (Newton does not
+    converge, the root lies on another branch, or the geodesic drift would need > 10⁶ substeps), and
+    from solve() status diverged with the same words on the compiled and the numpy path."""
+    a = np.array([1.3, 1.0, 1 / 1.3])
+    n = 1 / a
+    p = np.array([0.1, -0.05, 0.0])
+    p = 0.2 * (p - (n @ p) / (n @ n) * n)
+    with pytest.raises(ValueError, match="did not converge"):
+        rattle_drift(a, p, 1e6, 0.2, 1.0)
+    with pytest.raises(ValueError, match="another branch"):
+        rattle_drift(a, p, 1e2, 0.2, 1.0)
+    for drift, h, words in (("rattle", 1e6, "did not converge"), ("geodesic", 1e4, "substeps")):
+        model = make_model(drift, TRAP)
+        y0 = model.state(a=a, adot=p / model.m)  # no rotation: the chart guard does not stop it first
+        sol = integrators.solve(model, y0, 3 * h, h=h, method="Strang")
+        ref = solve_numpy(model, y0, 3 * h, h=h, method="Strang")
+        assert "fast_path" in sol.stats and "fast_path" not in ref.stats
+        assert sol.status == ref.status == "diverged" and words in sol.message
+        assert sol.message == ref.message
+        assert len(sol.t) == len(ref.t) == 1  # the first step failed; y0 is kept
