@@ -152,7 +152,8 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
         gets one, Custom, a subclass overriding ``dV``) the V kick takes ∂V/∂a from numpy and the
         kernel projects it; K, h1, h2, h3 do not read the potential and are compiled in every case."""
         Y = np.array(y, dtype=float, order="C", copy=True)
-        self.block(Y, "a")  # shape check with the model's words
+        if Y.shape[-1:] != (self.n_state,):
+            self.block(Y, "a")  # raises with the model's words
         flat = Y.reshape(-1, self.n_state)
         params, compiled = self._kernel_params()
         KC = _compiled()

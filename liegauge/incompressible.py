@@ -39,12 +39,18 @@ from .riemann import RiemannEllipsoid
 _NO_FORCE = np.empty((0, 3))
 
 
+_KC = None
+
+
 def _compiled():
     """``liegauge.kernels_constrained`` (the compiled implementation), imported on first use so that
     ``import liegauge`` does not load numba (as ``Model.kernels``)."""
-    from . import kernels_constrained
+    global _KC
+    if _KC is None:
+        from . import kernels_constrained
 
-    return kernels_constrained
+        _KC = kernels_constrained
+    return _KC
 
 
 class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
@@ -147,7 +153,8 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
         or a subclass overriding ``dV``) ∂V/∂a comes from numpy (``self.dV``) and the kernel adds
         everything else; that gradient is the only numpy left on this path."""
         y = np.asarray(y, dtype=float)
-        self.block(y, "a")  # shape check with the model's words
+        if y.shape[-1:] != (self.n_state,):
+            self.block(y, "a")  # raises with the model's words
         batch = y.shape[:-1]
         Y = np.ascontiguousarray(y.reshape(-1, self.n_state))
         params, compiled = self._kernel_params()

@@ -397,3 +397,18 @@ def test_drift_failures_are_errors_and_statuses():
         assert sol.status == ref.status == "diverged" and words in sol.message
         assert sol.message == ref.message
         assert len(sol.t) == len(ref.t) == 1  # the first step failed; y0 is kept
+
+
+def test_potential_kick_commutes_with_the_axis_flows():
+    """V and every h_k fix a, and their momentum kicks do not depend on p (nor do the h_k rotations),
+    so the flows commute: Strang in the order (K, h1, h2, h3, V), with V once per step, is the default
+    Strang step (V twice) up to round-off — the cheaper order when ∂V/∂a is expensive (self-gravity).
+    Compiled, 100 steps of h = 0.02: measured 1.6e-15 apart; tolerance 1e-13, ~50 ulps of the O(1) state
+    (round-off carried along the run; over 10³ steps it grows to 2e-12 near the run's closest approach
+    to a1 = a2); swapping the non-commuting K and V instead makes them differ by 2.9e-5."""
+    model = make_model("geodesic", TRAP)
+    y0 = off_equilibrium_state(model)
+    one = integrators.solve(model, y0, 2.0, h=0.02, method="Strang")
+    two = integrators.solve(model, y0, 2.0, h=0.02, method="Strang", order=("K", "h1", "h2", "h3", "V"))
+    assert "fast_path" in one.stats and "fast_path" in two.stats
+    assert np.max(np.abs(one.states - two.states)) <= 1e-13

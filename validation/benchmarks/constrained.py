@@ -17,7 +17,9 @@ Systems:
   V = ½ Σ a² (the ``harmonic_nuclear`` case) — the output says which.  Both are rigidly rotating
   figures (p = 0), where a drift is one Kahan–Li pass of 17 RATTLE steps with one Newton iteration
   each.  A second line times the same model from a perturbed state (axes ±1e-3, ȧ ~ 1e-3, the
-  ``jacobi_perturbed`` recipe): p ≠ 0, so Newton takes more iterations;
+  ``jacobi_perturbed`` recipe): p ≠ 0, so Newton takes more iterations; a third times the part order
+  (K, h1, h2, h3, V), the same method (V commutes with every h_k) with one potential gradient per
+  step instead of two — the cheaper order once V is the self-gravity's elliptic integrals;
 * reference: ``RiemannEllipsoid`` in V = (k/2) Σ a² + κ (a1a2a3)^(1−γ), k = 1, γ = 5/3, near its
   rotating triaxial equilibrium a = (1.4, 1, 0.6) (the one of tests/test_compiled.py), perturbed by
   0.05 so that it oscillates far from the chart singularity; h = 0.01.
@@ -86,12 +88,12 @@ def riemann_system():
 class Measure:
     """A compiled Strang run of ``n`` steps from ``y0``; ``samples`` in ns per step."""
 
-    def __init__(self, key, label, model, y0, h):
+    def __init__(self, key, label, model, y0, h, order=None):
         self.key, self.label, self.y0, self.h = key, label, y0, h
         self.kern = model.kernels
         if self.kern is None:
             raise RuntimeError(f"{key}: the model has no compiled kernels")
-        self.parts, self.coeffs = C.plan_arrays(self.kern, METHODS["Strang"].plan(model.splitting))
+        self.parts, self.coeffs = C.plan_arrays(self.kern, METHODS["Strang"].plan(order or model.splitting))
         self.guard = (S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP)
         self.n = 1000
         self.samples = []
@@ -132,6 +134,10 @@ def main(argv=None):
         Measure("constrained", f"constrained Strang, geodesic drift, h = {H_CONSTRAINED:g}, at the equilibrium",
                 model, y_eq, H_CONSTRAINED),
         Measure("constrained_perturbed", "the same from the perturbed state (p ≠ 0)", model, y_pert, H_CONSTRAINED),
+        # V commutes with h1, h2, h3 (all fix a; their p kicks do not depend on p), so this order is the
+        # same method, with V evaluated once per step instead of twice (and h3 twice instead of once)
+        Measure("constrained_V_middle", "the same at the equilibrium, order (K, h1, h2, h3, V): one V per step",
+                model, y_eq, H_CONSTRAINED, order=("K", "h1", "h2", "h3", "V")),
         Measure("riemann", f"RiemannEllipsoid harmonic + polytrope Strang, h = {H_RIEMANN:g}", riem, y_r, H_RIEMANN),
     ]
     t0 = time.perf_counter()
@@ -157,6 +163,8 @@ def main(argv=None):
     print(f"  ratio constrained / Riemann (at the equilibrium)   {ratio:6.2f}×   target ≤ {TARGET:g}×   "
           f"{'met' if ratio <= TARGET else 'NOT met'}")
     print(f"  ratio constrained / Riemann (perturbed state)      {ratio_p:6.2f}×")
+    ratio_v = statistics.median(a / b for a, b in zip(by["constrained_V_middle"].samples, by["riemann"].samples))
+    print(f"  ratio constrained / Riemann (order K h1 h2 h3 V)   {ratio_v:6.2f}×")
     period_steps = 6.1e5  # the README's 10⁴-period Jacobi run: 6.1·10⁵ Strang steps of h = 0.2
     print(f"  10⁴ rotation periods of the Jacobi ellipsoid (6.1·10⁵ steps of h = 0.2) at this cost: "
           f"{period_steps * by['constrained'].median * 1e-9:.2f} s")
