@@ -25,8 +25,14 @@ Cartesian form: m ξ̈ = −∂V/∂ξ + μ ∂(det ξ)/∂ξ with ∂det ξ/∂
     μ = [ m (tr(B²) − (tr B)²) − tr(ξ⁻¹ F) ] / (det ξ · tr((ξᵗ ξ)⁻¹)),   F = −∂V/∂ξ.
 
 The exact sub-flows of the unconstrained splitting (SPEC §6) do not respect the constraint (the V kick
-and the K drift leave the surface), so ``subflows`` is empty here: a constrained (RATTLE-type)
-splitting belongs to ``integrators`` and is not provided by the model.
+and the K drift leave the surface), so ``subflows`` is empty here; the constrained (RATTLE-type)
+splitting is ``liegauge.constrained_flows.ConstrainedRiemannEllipsoid``.
+
+Implementation (issue 10): ``generator`` and ``multiplier`` evaluate the compiled kernel
+``liegauge.kernels_constrained.incompressible_generator`` row by row, and ``kernels`` hands it to the
+compiled RKMK executor of ``integrators.solve`` when the potential has a compiled encoding.  For a
+potential without one (SelfGravity, Coulomb, SurfaceTension until they get one; Custom) ∂V/∂a comes
+from numpy and the kernel does the rest.  The Cartesian form below stays numpy (no kernel yet).
 """
 
 from __future__ import annotations
