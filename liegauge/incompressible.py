@@ -32,7 +32,7 @@ Implementation (issue 10): ``generator`` and ``multiplier`` evaluate the compile
 ``liegauge.kernels_constrained.incompressible_generator`` row by row, and ``kernels`` hands it to the
 compiled RKMK executor of ``integrators.solve`` when the potential has a compiled encoding.  For a
 potential without one (SelfGravity, Coulomb, SurfaceTension until they get one; Custom) ∂V/∂a comes
-from numpy and the kernel does the rest.  The Cartesian form below stays numpy (no kernel yet).
+from numpy and the kernel does the rest.  The Cartesian-form methods stay numpy (no kernel yet).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ monitor) and add what the constraint a1 a2 a3 = V0 changes:
 * ``K``: one RATTLE step (Andersen 1983; GNI §VII.1.4), a' = a + τp/m + ν g(a) with ν from the
   cubic c(ν) = Π_i(a_i + τp_i/m + ν g_i) − V0 = 0 by Newton to round-off, p' = Π_{a'} m(a' − a)/τ;
   or the geodesic drift: RATTLE composed as Kahan–Li s17odr8 over n substeps,
-  n = max(1, ⌈|τ| |p| / (m min a) / geodesic_substep⌉, counted per state;
+  n = max(1, ⌈|τ| |p| / (m min a) / geodesic_substep⌉), counted per state;
 * the generator: ``riemann_generator``'s (ω, λ, ȧ, −∂H/∂a) plus the constraint force μ P/a_i,
   μ = [Σ p_i²/(m a_i²) − m ġ² − Σ F_i/a_i] / (P Σ 1/a_i²), ġ = Σ p_i/(m a_i), F = −∂H/∂a.
 
@@ -32,9 +32,9 @@ stored table); ``drift`` is ``DRIFT_RATTLE`` or ``DRIFT_GEODESIC``.
 Failures never raise inside compiled code: the K kernel returns ``(code, x1, x2)`` — ``OK``;
 ``NEWTON_FAILED`` (x1 = |c| residual, x2 = the RATTLE step τ), ``LEFT_BRANCH`` (the root takes an
 axis through zero: x1 = min a'_i/a_i) or ``TOO_MANY_SUBSTEPS`` (x1 = the substep count asked for) —
-and sets a, p to NaN, so a compiled run reports ``diverged`` and the
-numpy wrapper (``subflow_rows``) raises ``ValueError`` with the reason.  The other parts return
-``(OK, 0, 0)``; the executors discard the return value.
+and sets a, p to NaN, so a compiled run reports ``diverged``, and the model's sub-flows
+(``ConstrainedRiemannEllipsoid.subflows``, over ``subflow_rows``) raise ``ValueError`` with the
+reason.  The other parts return ``(OK, 0, 0)``; the executors discard the return value.
 
 Cache note: numba's disk cache of a function is invalidated by changes of its own source file
 only, not of the functions it calls.  These kernels inline ``liegauge.kernels`` (whose potential
