@@ -57,12 +57,15 @@ def test_subflows_and_base_model():
         make_model("euler")
 
 
+@pytest.mark.parametrize("potential", [None, lg.potentials.Harmonic(k=0.1)], ids=["gravity", "trap-compiled"])
 @pytest.mark.parametrize("drift", ["rattle", "geodesic"])
-def test_each_subflow_and_the_strang_step_are_symmetric(drift):
+def test_each_subflow_and_the_strang_step_are_symmetric(drift, potential):
     """ψ_{−τ} ∘ ψ_τ = id.  Tolerances: rattle — ≤ 1e-14, a few ulp of the O(1) state (each flow is a
     closed form plus a Newton solve to 4 ulp); geodesic — ≤ 5e-13: 17 Kahan–Li RATTLE substeps, with
-    coefficients up to 0.6, accumulate round-off (measured 4.6e-14 for the Strang step)."""
-    model = make_model(drift)
+    coefficients up to 0.6, accumulate round-off (measured 4.6e-14 for the Strang step).  Both for
+    SelfGravity (V's gradient from numpy) and for the trap, whose V kick is compiled too (measured
+    3.0e-14)."""
+    model = make_model(drift, potential)
     y0 = off_equilibrium_state(model)
     tol = 1e-14 if drift == "rattle" else 5e-13
     for name, flow in model.subflows.items():
