@@ -46,7 +46,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .incompressible import _NO_FORCE, IncompressibleRiemannEllipsoid, _compiled
+from . import kernels_constrained as _KC
+from .incompressible import _NO_FORCE, IncompressibleRiemannEllipsoid
 
 
 def rattle_drift(a, p, tau, m, volume):
@@ -61,7 +62,7 @@ def rattle_drift(a, p, tau, m, volume):
     Y = np.zeros((int(np.prod(batch, dtype=int)), 30))
     Y[:, 18:21] = np.broadcast_to(a, batch + (3,)).reshape(-1, 3)
     Y[:, 21:24] = np.broadcast_to(p, batch + (3,)).reshape(-1, 3)
-    KC = _compiled()
+    KC = _KC
     # the Zero potential: K does not read it; m, volume and the drift kind go in the tail of params
     params = np.concatenate([[float(m), 0.0], [0.0, float(volume), float(KC.DRIFT_RATTLE), 1.0]])
     _raise_on_failure(KC.subflow_rows(0, Y, float(tau), params, _NO_FORCE, False), KC, Y.shape[0])
@@ -155,8 +156,8 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
         if Y.shape[-1:] != (self.n_state,):
             self.block(Y, "a")  # raises with the model's words
         flat = Y.reshape(-1, self.n_state)
-        params, compiled = self._kernel_params()
-        KC = _compiled()
+        params, compiled = self._constrained_params()
+        KC = _KC
         tau = float(tau)
         if part == 1 and not compiled:
             G = np.ascontiguousarray(np.broadcast_to(self.dV(flat[:, 18:21]), (flat.shape[0], 3)), dtype=float)
@@ -166,15 +167,8 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
         _raise_on_failure(res, KC, flat.shape[0])
         return Y
 
-    @property
-    def kernels(self):
-        """The compiled kernels (``kernels_constrained.CONSTRAINED``: these sub-flows, and the
-        generator for RKMK) when the potential has a compiled encoding; None otherwise and for
-        subclasses (they may change the physics), and ``integrators.solve`` takes the numpy path
-        (which evaluates the same kernels through ``subflows``)."""
-        if type(self) is not ConstrainedRiemannEllipsoid:
-            return None
-        return _compiled().constrained_kernels(self)
+    _kernel_set = _KC.CONSTRAINED
+    _kernel_methods = IncompressibleRiemannEllipsoid._kernel_methods + ("_run_subflow", "_make_subflow")
 
 
 __all__ = ["ConstrainedRiemannEllipsoid", "rattle_drift"]

@@ -39,24 +39,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels_constrained as _KC
 from ._model import VibratingModel, positive_scalar
 from .riemann import RiemannEllipsoid
 
 _NO_FORCE = np.empty((0, 3))
-
-
-_KC = None
-
-
-def _compiled():
-    """``liegauge.kernels_constrained`` (the compiled implementation), imported on first use so that
-    ``import liegauge`` does not load numba (as ``Model.kernels``)."""
-    global _KC
-    if _KC is None:
-        from . import kernels_constrained
-
-        _KC = kernels_constrained
-    return _KC
 
 
 class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
@@ -163,35 +150,44 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
             self.block(y, "a")  # raises with the model's words
         batch = y.shape[:-1]
         Y = np.ascontiguousarray(y.reshape(-1, self.n_state))
-        params, compiled = self._kernel_params()
+        params, compiled = self._constrained_params()
         out = np.empty((Y.shape[0], 12))
         mu = np.empty(Y.shape[0])
         if compiled:
-            _compiled().generator_rows(Y, params, _NO_FORCE, False, out, mu)
+            _KC.generator_rows(Y, params, _NO_FORCE, False, out, mu)
         else:
             G = np.ascontiguousarray(np.broadcast_to(self.dV(Y[:, 18:21]), (Y.shape[0], 3)), dtype=float)
-            _compiled().generator_rows(Y, params, G, True, out, mu)
+            _KC.generator_rows(Y, params, G, True, out, mu)
         return out.reshape(batch + (12,)), mu.reshape(batch)[()]
 
-    def _kernel_params(self):
+    def _constrained_params(self):
         """(params, potential compiled?) of ``kernels_constrained.model_params``, cached per set of
         model attributes (they are plain attributes a user may change)."""
         key = (self.potential, self.mass, self.radius, self.volume, getattr(self, "drift", None),
                getattr(self, "geodesic_substep", None), type(self).dV is VibratingModel.dV)
         cached = self.__dict__.get("_params_cache")
         if cached is None or cached[0] != key:
-            cached = (key, _compiled().model_params(self, compiled_potential=key[-1]))
+            cached = (key, _KC.model_params(self, compiled_potential=key[-1]))
             self.__dict__["_params_cache"] = cached
         return cached[1]
 
-    @property
-    def kernels(self):
-        """The compiled kernels (``kernels_constrained.INCOMPRESSIBLE``: RKMK with the constraint
-        force) when the potential has a compiled encoding; None otherwise and for subclasses (they
-        may change the physics), and ``integrators.solve`` takes the numpy path."""
-        if type(self) is not IncompressibleRiemannEllipsoid:
-            return None
-        return _compiled().incompressible_kernels(self)
+    # -- the compiled path (Model.kernels) --------------------------------------------------
+    _kernel_set = _KC.INCOMPRESSIBLE
+    _kernel_methods = ("energy", "kinetic", "omega", "lam", "generator", "_generator_and_multiplier", "multiplier",
+                       "exp_act", "V", "dV", "min_gap")
+
+    def _kernel_set_of_instance(self):
+        return type(self)._kernel_set
+
+    def _kernel_params(self):
+        return self._constrained_params()[0]
+
+    def slow_path_reason(self):
+        why = super().slow_path_reason()
+        if why is None and not self._constrained_params()[1]:
+            why = (f"its potential {self.potential!r} is not compiled into the constrained kernels (numba Custom "
+                   "terms are not supported there yet)")
+        return why
 
     # rhs (inherited) is built from generator, so it carries the constraint force too.
 

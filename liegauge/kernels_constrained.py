@@ -53,7 +53,6 @@ from numba import njit
 
 from . import kernels as _k
 from .kernels import (
-    Kernels,
     KernelSet,
     riemann_chart_monitor,
     riemann_dexpinv,
@@ -72,8 +71,6 @@ __all__ = [
     "constrained_subflow",
     "incompressible_generator",
     "rattle",
-    "constrained_kernels",
-    "incompressible_kernels",
     "model_params",
     "subflow_rows",
     "generator_rows",
@@ -320,14 +317,6 @@ def generator_rows(Y, params, G, use_G, out, mu):
 
 
 # -- parameters -----------------------------------------------------------------------------------
-def _riemann_base_params(potential, mass, radius):
-    """The params ``kernels_for`` builds for a RiemannEllipsoid with this potential, or None."""
-    from .riemann import RiemannEllipsoid
-
-    base = _k.kernels_for(RiemannEllipsoid(potential=potential, mass=mass, radius=radius, check_potential=False))
-    return None if base is None else np.asarray(base.params, dtype=np.float64)
-
-
 def _kahan_li8():
     """Kahan & Li (1997) s17odr8a from the one stored table (integrators.splitting.KAHANLI8); imported
     here, on first use, so that ``import liegauge`` does not load the integrators package."""
@@ -342,26 +331,14 @@ def model_params(model, compiled_potential=True):
     With ``compiled_potential`` the potential is encoded if it can be (``potential_compiled`` True);
     otherwise, or when it cannot, ``params`` encodes ``Zero()`` and the callers pass ∂V/∂a from numpy.
     """
-    from . import potentials as _pot
-
-    base = _riemann_base_params(model.potential, model.mass, model.radius) if compiled_potential else None
-    compiled = base is not None
-    if base is None:
-        base = _riemann_base_params(_pot.Zero(), model.mass, model.radius)
+    pot = model.potential
+    compiled = bool(compiled_potential) and pot.slow_path_reason() is None and not pot.kernel_users()
+    # the prefix is the RiemannEllipsoid's (m, encoded potential) — or no potential terms, when the
+    # callers supply ∂V/∂a (numba Custom terms are not inlined into these kernels yet)
+    terms = pot.kernel_terms(model.mass, model.radius) if compiled else np.zeros(1)
+    base = np.concatenate([[model.m], terms])
     gam = _kahan_li8()
     drift = getattr(model, "drift", "rattle")
     tail = [float(gam.size), float(model.volume), float(DRIFT_GEODESIC if drift == "geodesic" else DRIFT_RATTLE),
             float(getattr(model, "geodesic_substep", 1.0))]
     return np.ascontiguousarray(np.concatenate([base, gam, tail]), dtype=np.float64), compiled
-
-
-def constrained_kernels(model):
-    """``Kernels(CONSTRAINED, params)`` when the model's potential is compiled, else None."""
-    params, compiled = model_params(model)
-    return Kernels(CONSTRAINED, params) if compiled else None
-
-
-def incompressible_kernels(model):
-    """``Kernels(INCOMPRESSIBLE, params)`` when the model's potential is compiled, else None."""
-    params, compiled = model_params(model)
-    return Kernels(INCOMPRESSIBLE, params) if compiled else None

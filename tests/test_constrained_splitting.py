@@ -249,10 +249,17 @@ def test_kernels_only_for_compiled_potentials_and_exact_classes():
     assert make_model("geodesic", harmonic_custom()).kernels is None
     assert incompressible(harmonic_custom()).kernels is None
 
-    class MyEllipsoid(ConstrainedRiemannEllipsoid):  # a subclass may change the physics
+    class MyEllipsoid(ConstrainedRiemannEllipsoid):  # no physics changed: the same kernels
         pass
 
-    assert MyEllipsoid(potential=TRAP).kernels is None
+    assert MyEllipsoid(potential=TRAP).kernels.name == "ConstrainedRiemannEllipsoid"
+
+    class Stiffer(ConstrainedRiemannEllipsoid):  # overrides a sub-flow: its own physics, numpy path
+        def _run_subflow(self, part, y, tau):
+            return super()._run_subflow(part, y, 2.0 * tau)
+
+    with pytest.warns(lg.kernels.SlowPathWarning, match="Stiffer overrides _run_subflow"):
+        assert Stiffer(potential=TRAP).kernels is None
 
 
 @pytest.mark.parametrize("method, make, order", COMPILED_CASES, ids=COMPILED_IDS)
