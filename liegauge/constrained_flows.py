@@ -127,8 +127,13 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
             raise ValueError(f"geodesic_substep must be a positive number; got {geodesic_substep!r}")
         self.drift = drift
         self.geodesic_substep = geodesic_substep
-        self.splitting = ("K", "V", "h1", "h2", "h3")  # the part order of kernels_constrained.CONSTRAINED
-        self.subflows = {name: self._make_subflow(name, part) for part, name in enumerate(self.splitting)}
+        parts = ("K", "V", "h1", "h2", "h3")  # the part indices of kernels_constrained.CONSTRAINED
+        self.subflows = {name: self._make_subflow(name, part) for part, name in enumerate(parts)}
+        # Default part order: V last.  V and every h_k act at fixed a and change p by amounts that do
+        # not read p (and V reads neither L nor C), so V commutes with each h_k, and a Strang step over
+        # (K, h1, h2, h3, V) is the same map as over (K, V, h1, h2, h3) in exact arithmetic — with one
+        # evaluation of ∂V/∂a per step instead of two (self-gravity: three Carlson R_D each).
+        self.splitting = ("K", "h1", "h2", "h3", "V")
 
     def __repr__(self):
         return (

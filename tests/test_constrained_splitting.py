@@ -52,7 +52,9 @@ def long_run():
 def test_subflows_and_base_model():
     model = make_model()
     assert sorted(model.subflows) == ["K", "V", "h1", "h2", "h3"]
-    assert model.splitting == ("K", "V", "h1", "h2", "h3")
+    # V last: the same method as (K, V, h1, h2, h3) with one ∂V/∂a per step (V commutes with each h_k;
+    # test_potential_kick_commutes_with_the_axis_flows measures the two orders against each other)
+    assert model.splitting == ("K", "h1", "h2", "h3", "V")
     with pytest.raises(ValueError, match="drift"):
         make_model("euler")
 
@@ -411,14 +413,16 @@ def test_drift_failures_are_errors_and_statuses():
 
 def test_potential_kick_commutes_with_the_axis_flows():
     """V and every h_k fix a, and their momentum kicks do not depend on p (nor do the h_k rotations),
-    so the flows commute: Strang in the order (K, h1, h2, h3, V), with V once per step, is the default
-    Strang step (V twice) up to round-off — the cheaper order when ∂V/∂a is expensive (self-gravity).
+    so the flows commute: Strang in the order (K, h1, h2, h3, V), with V once per step (the default), is
+    the Strang step in the order (K, V, h1, h2, h3) (V twice) up to round-off — the cheaper order when
+    ∂V/∂a is expensive (self-gravity).
     Compiled, 100 steps of h = 0.02: measured 1.6e-15 apart; tolerance 1e-13, ~50 ulps of the O(1) state
     (round-off carried along the run; over 10³ steps it grows to 2e-12 near the run's closest approach
     to a1 = a2); swapping the non-commuting K and V instead makes them differ by 2.9e-5."""
     model = make_model("geodesic", TRAP)
     y0 = off_equilibrium_state(model)
-    one = integrators.solve(model, y0, 2.0, h=0.02, method="Strang")
-    two = integrators.solve(model, y0, 2.0, h=0.02, method="Strang", order=("K", "h1", "h2", "h3", "V"))
+    assert model.splitting == ("K", "h1", "h2", "h3", "V")
+    one = integrators.solve(model, y0, 2.0, h=0.02, method="Strang", order=("K", "V", "h1", "h2", "h3"))
+    two = integrators.solve(model, y0, 2.0, h=0.02, method="Strang")
     assert "fast_path" in one.stats and "fast_path" in two.stats
     assert np.max(np.abs(one.states - two.states)) <= 1e-13

@@ -131,13 +131,15 @@ def main(argv=None):
     model, y_eq, y_pert, what = constrained_system()
     riem, y_r = riemann_system()
     M = [
-        Measure("constrained", f"constrained Strang, geodesic drift, h = {H_CONSTRAINED:g}, at the equilibrium",
+        Measure("constrained",
+                f"constrained Strang (default order K h1 h2 h3 V), geodesic drift, h = {H_CONSTRAINED:g}, "
+                "at the equilibrium",
                 model, y_eq, H_CONSTRAINED),
         Measure("constrained_perturbed", "the same from the perturbed state (p ≠ 0)", model, y_pert, H_CONSTRAINED),
-        # V commutes with h1, h2, h3 (all fix a; their p kicks do not depend on p), so this order is the
-        # same method, with V evaluated once per step instead of twice (and h3 twice instead of once)
-        Measure("constrained_V_middle", "the same at the equilibrium, order (K, h1, h2, h3, V): one V per step",
-                model, y_eq, H_CONSTRAINED, order=("K", "h1", "h2", "h3", "V")),
+        # V commutes with h1, h2, h3 (all fix a; their p kicks do not depend on p), so the default order
+        # (K, h1, h2, h3, V) is the same method as this one, which evaluates V twice per step, not once
+        Measure("constrained_V_twice", "the same at the equilibrium, order (K, V, h1, h2, h3): V twice per step",
+                model, y_eq, H_CONSTRAINED, order=("K", "V", "h1", "h2", "h3")),
         Measure("riemann", f"RiemannEllipsoid harmonic + polytrope Strang, h = {H_RIEMANN:g}", riem, y_r, H_RIEMANN),
     ]
     t0 = time.perf_counter()
@@ -157,14 +159,14 @@ def main(argv=None):
     print(f"kernels: {model.kernels.name} vs {riem.kernels.name}; chart guard on")
     print()
     for m in M:
-        print(f"  {m.label:75s} {m.median:9.0f} ns/step  (spread {min(m.samples):.0f}–{max(m.samples):.0f}, "
+        print(f"  {m.label:95s} {m.median:9.0f} ns/step  (spread {min(m.samples):.0f}–{max(m.samples):.0f}, "
               f"{m.n} steps per timing)")
     print()
     print(f"  ratio constrained / Riemann (at the equilibrium)   {ratio:6.2f}×   target ≤ {TARGET:g}×   "
           f"{'met' if ratio <= TARGET else 'NOT met'}")
     print(f"  ratio constrained / Riemann (perturbed state)      {ratio_p:6.2f}×")
-    ratio_v = statistics.median(a / b for a, b in zip(by["constrained_V_middle"].samples, by["riemann"].samples))
-    print(f"  ratio constrained / Riemann (order K h1 h2 h3 V)   {ratio_v:6.2f}×")
+    ratio_v = statistics.median(a / b for a, b in zip(by["constrained_V_twice"].samples, by["riemann"].samples))
+    print(f"  ratio constrained / Riemann (order K V h1 h2 h3)   {ratio_v:6.2f}×")
     period_steps = 6.1e5  # the README's 10⁴-period Jacobi run: 6.1·10⁵ Strang steps of h = 0.2
     print(f"  10⁴ rotation periods of the Jacobi ellipsoid (6.1·10⁵ steps of h = 0.2) at this cost: "
           f"{period_steps * by['constrained'].median * 1e-9:.2f} s")
