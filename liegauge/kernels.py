@@ -60,7 +60,7 @@ from numba.extending import get_cython_function_address
 __all__ = ["Kernels", "KernelSet", "kernels_for", "RIGID_BODY", "RIEMANN", "ROTATION_VIBRATION", "encode_potential",
            "potential_value", "potential_grad", "SlowPathWarning", "slow_path", "TERM_HARMONIC", "TERM_QUARTIC",
            "TERM_POLYTROPE", "TERM_SELF_ENERGY", "TERM_SURFACE", "batch_energy", "batch_generator",
-           "batch_subflow", "batch_exp_act", "with_user_terms", "user_value", "user_grad"]
+           "batch_subflow", "batch_exp_act", "CARTESIAN", "with_user_terms", "user_value", "user_grad"]
 
 _jit = njit(cache=True, error_model="numpy")
 
@@ -655,6 +655,78 @@ def rotvib_energy(y, params):
     return e + _V(y[9], y[10], y[11], params, 1)
 
 
+# -- RiemannEllipsoid, Cartesian (Dirichlet) form: Y = (ξ[0:9], ξ̇[9:18]) row-major; params as RIEMANN --
+@_jit
+def _cartesian_dV(Y, params, out):
+    """out (3×3, row-major 9) = ∂V/∂ξ = U diag(∂V/∂σ) Vᵗ for the SVD ξ = U Σ Vᵗ (``RiemannEllipsoid.
+    cartesian_force``; SPEC §2: ∂V/∂ξ = Rᵗ diag(∂V/∂a) S).  Valid for any order of the singular values
+    (V is permutation invariant) and either sign of det ξ (σ ≥ 0 are the axis lengths |a_i|)."""
+    xi = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            xi[r, c] = Y[3 * r + c]
+    U, sv, Vt = np.linalg.svd(xi)
+    g0, g1, g2 = _dV(sv[0], sv[1], sv[2], params, 1)
+    for r in range(3):
+        for c in range(3):
+            out[3 * r + c] = U[r, 0] * g0 * Vt[0, c] + U[r, 1] * g1 * Vt[1, c] + U[r, 2] * g2 * Vt[2, c]
+
+
+@_jit
+def cartesian_subflow(part, Y, tau, params):
+    """The two exact flows of H = (m/2) tr(ξ̇ ξ̇ᵗ) + V(ξ) (``integrators.cartesian``): part 0 (kick)
+    ξ̇ ← ξ̇ − (τ/m) ∂V/∂ξ, part 1 (drift) ξ ← ξ + τ ξ̇."""
+    if part == 0:
+        g = np.empty(9)
+        _cartesian_dV(Y, params, g)
+        f = tau / params[0]
+        for q in range(9):
+            Y[9 + q] -= f * g[q]
+    else:
+        for q in range(9):
+            Y[q] += tau * Y[9 + q]
+
+
+@_jit
+def cartesian_energy(Y, params):
+    """E = (m/2) tr(ξ̇ ξ̇ᵗ) + V(σ(ξ)) (``RiemannEllipsoid.cartesian_energy``)."""
+    xi = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            xi[r, c] = Y[3 * r + c]
+    sv = np.linalg.svd(xi)[1]
+    t = 0.0
+    for q in range(9):
+        t += Y[9 + q] * Y[9 + q]
+    return 0.5 * params[0] * t + _V(sv[0], sv[1], sv[2], params, 1)
+
+
+@_jit
+def cartesian_force(Y, params, out):
+    """out = −∂V/∂ξ (9) at ξ = Y[0:9] (``RiemannEllipsoid.cartesian_force``)."""
+    _cartesian_dV(Y, params, out)
+    for q in range(9):
+        out[q] = -out[q]
+
+
+@_jit
+def _no_generator(y, params, out):  # pragma: no cover - the Cartesian form is only split, never RKMK'd
+    for q in range(out.shape[0]):
+        out[q] = np.nan
+
+
+@_jit
+def _no_exp_act(u, y, out):  # pragma: no cover
+    for q in range(y.shape[0]):
+        out[q] = np.nan
+
+
+@_jit
+def _no_dexpinv(u, v, order, out):  # pragma: no cover
+    for q in range(v.shape[0]):
+        out[q] = np.nan
+
+
 # -- kernel sets ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class KernelSet:
@@ -690,6 +762,9 @@ RIGID_BODY = KernelSet("RigidBody", rigid_subflow, rigid_generator, rigid_exp_ac
 RIEMANN = KernelSet("RiemannEllipsoid", riemann_subflow, riemann_generator, riemann_exp_act, riemann_dexpinv,
                     riemann_energy, 30, 12, ("K", "V", "h1", "h2", "h3"), riemann_stage_act,
                     riemann_chart_monitor, True)
+#: the Cartesian form's drift and kick (Störmer–Verlet and its compositions); no Lie-group methods
+CARTESIAN = KernelSet("RiemannEllipsoidCartesian", cartesian_subflow, _no_generator, _no_exp_act, _no_dexpinv,
+                      cartesian_energy, 18, 9, ("kick", "drift"))
 ROTATION_VIBRATION = KernelSet("RotationVibration", rotvib_subflow, rotvib_generator, rotvib_exp_act,
                                rotvib_dexpinv, rotvib_energy, 18, 9, ("K", "V", "h1", "h2", "h3"), rotvib_stage_act)
 
@@ -773,6 +848,13 @@ def batch_generator(kset, y, params):
     out = np.empty((Y.shape[0], kset.dim))
     _mapped(_map_vector_template, kset.generator, kset.cacheable)(Y, params, out)
     return out.reshape(batch + (kset.dim,))
+
+
+def batch_map(kernel, rows, params, out_dim, cacheable=True):
+    """``kernel(row, params, out_row)`` over the rows of a 2-D float64 array -> (n_rows, out_dim)."""
+    out = np.empty((rows.shape[0], out_dim))
+    _mapped(_map_vector_template, kernel, cacheable)(np.ascontiguousarray(rows, dtype=np.float64), params, out)
+    return out
 
 
 def batch_subflow(kset, part, y, tau, params):

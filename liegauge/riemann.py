@@ -288,17 +288,40 @@ class RiemannEllipsoid(VibratingModel):
 
         Written with the SVD ξ = U Σ Vᵗ as −U diag(∂V/∂σ) Vᵗ: valid for any ordering of the
         singular values (V is permutation invariant) and for either sign of det ξ (σ ≥ 0 are
-        the physical axis lengths |a_i|).
+        the physical axis lengths |a_i|).  The kernel ``liegauge.kernels.cartesian_force``; for a
+        potential without a compiled kernel the same formula with numpy's SVD and ``self.dV``.
         """
-        U, sv, Vt = np.linalg.svd(np.asarray(xi, dtype=float))
-        g = self.dV(sv)
-        return -(U * g[..., None, :]) @ Vt
+        xi = np.asarray(xi, dtype=float)
+        python, _, params, kset = self._face()
+        if python or kset is not _kern.RIEMANN:
+            U, sv, Vt = np.linalg.svd(xi)
+            return -(U * self.dV(sv)[..., None, :]) @ Vt
+        rows = xi.reshape(-1, 9)
+        return _kern.batch_map(_kern.cartesian_force, rows, params, 9).reshape(xi.shape)
 
     def cartesian_energy(self, xi, xidot):
-        """E = (m/2) tr(ξ̇ ξ̇ᵗ) + V."""
-        xidot = np.asarray(xidot, dtype=float)
-        sv = np.linalg.svd(np.asarray(xi, dtype=float), compute_uv=False)
-        return 0.5 * self.m * np.sum(xidot * xidot, axis=(-2, -1)) + self.V(sv)
+        """E = (m/2) tr(ξ̇ ξ̇ᵗ) + V (``liegauge.kernels.cartesian_energy``)."""
+        xi, xidot = np.asarray(xi, dtype=float), np.asarray(xidot, dtype=float)
+        python, _, params, kset = self._face()
+        if python or kset is not _kern.RIEMANN:
+            sv = np.linalg.svd(xi, compute_uv=False)
+            return 0.5 * self.m * np.sum(xidot * xidot, axis=(-2, -1)) + self.V(sv)
+        b = np.broadcast_shapes(xi.shape[:-2], xidot.shape[:-2])
+        Y = np.concatenate([np.broadcast_to(xi, b + (3, 3)).reshape(b + (9,)),
+                            np.broadcast_to(xidot, b + (3, 3)).reshape(b + (9,))], axis=-1)
+        return _kern.batch_energy(_kern.CARTESIAN, Y, params)
+
+    @property
+    def cartesian_kernels(self):
+        """The compiled drift/kick kernels of the Cartesian form (``liegauge.kernels.CARTESIAN``) for the
+        Störmer–Verlet family, or None (a potential without a compiled kernel, numba Custom terms, or
+        a subclass that overrides the physics)."""
+        if self.slow_path_reason() is not None:
+            return None
+        python, _, params, kset = self._face()
+        if python or kset is not _kern.RIEMANN:
+            return None
+        return _kern.Kernels(_kern.CARTESIAN, params)
 
     def cartesian_L_lab(self, xi, xidot):
         """L_lab = vee(m (ξ ξ̇ᵗ − ξ̇ ξᵗ)) (SPEC §2)."""
