@@ -75,7 +75,12 @@ class RiemannEllipsoid(VibratingModel):
         for k in range(3):
             self.subflows[f"h{k + 1}"] = self._make_axis_flow(k)
         #: default order of the parts of H = K + V + h1 + h2 + h3 (SPEC §6)
-        self.splitting = ("K", "V", "h1", "h2", "h3")
+        # Default part order of H = K + V + h1 + h2 + h3, V last: V and every h_k act at fixed a and
+        # kick p by amounts that do not read p (V reads neither L nor C), so V commutes with each h_k
+        # and any splitting over (K, h1, h2, h3, V) is the same map as over (K, V, h1, h2, h3) in exact
+        # arithmetic, with one ∂V/∂a per Strang step instead of two (measured 1.9× faster per step
+        # for harmonic + polytrope: two fractional powers fewer; tests/test_models.py checks the maps agree)
+        self.splitting = ("K", "h1", "h2", "h3", "V")
 
     # -- construction --------------------------------------------------------------------
     def momenta(self, a, omega, lam):

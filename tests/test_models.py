@@ -232,3 +232,29 @@ def test_check_state_rejects_collapsed_or_degenerate_axes(model):
         model.check_state(z)
     z[18:21] = (1.3, 1.0, -0.7)  # a signed axis (after a collapse) is a valid chart point
     model.check_state(z)
+
+
+@pytest.mark.parametrize("method", ["LieTrotter", "Strang", "Yoshida4"])
+@pytest.mark.parametrize("kind", ["riemann", "rotvib"])
+def test_default_part_order_puts_V_last_and_is_the_same_method(kind, method):
+    """V commutes with each h_k (both act at fixed a and their p kicks do not read p), so the default
+    order (K, h1, h2, h3, V) gives the same map as (K, V, h1, h2, h3) in exact arithmetic.  Measured
+    after 200 steps: ≤ 8.1e-15 apart; tolerance 1e-13 (round-off carried along the run), while the
+    non-commuting swap (V before K) differs by the splitting error, 1.2e-10 (Yoshida4) to 5e-3
+    (LieTrotter) — checked too (> 1e-10), so that the comparison can fail."""
+    import integrators as itg
+
+    pot = lg.potentials.Quartic(1.0, 0.3) + lg.potentials.Polytrope(0.5, 5 / 3)
+    if kind == "riemann":
+        model = lg.RiemannEllipsoid(potential=pot)
+        y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2), adot=(0.05, 0, -0.02))
+    else:
+        model = lg.RotationVibration(potential=pot)
+        y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), adot=(0.05, 0, -0.02))
+    assert model.splitting == ("K", "h1", "h2", "h3", "V")
+    default = itg.solve(model, y0, 0.4, h=0.002, method=method)
+    old = itg.solve(model, y0, 0.4, h=0.002, method=method, order=("K", "V", "h1", "h2", "h3"))
+    swapped = itg.solve(model, y0, 0.4, h=0.002, method=method, order=("V", "K", "h1", "h2", "h3"))
+    assert default.success and old.success and swapped.success
+    assert np.max(np.abs(default.states - old.states)) <= 1e-13
+    assert np.max(np.abs(default.states - swapped.states)) > 1e-10
