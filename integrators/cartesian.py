@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._base import Method, Stepper
-from .splitting import compose_plan, strang_plan
+from .plans import compose_plan, strang_plan
 
 #: the two exactly solvable parts of the Cartesian form; Störmer–Verlet's default order is
 #: kick–drift–kick

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._base import Method, Stepper
+from .cartesian import CARTESIAN_PARTS, CartesianPlanStepper, check_cartesian
+from .plans import compose_plan, merge_plan, strang_plan, trotter_plan, two_part_plan  # noqa: F401 (re-export)
 from .references import REFERENCES
 
 # --------------------------------------------------------------------------------------------
@@ -199,46 +201,6 @@ BLANESMOAN6 = TwoPartTable(
 
 TWO_PART = {t.name: t for t in (BLANESMOAN4, BLANESMOAN6)}
 
-# --------------------------------------------------------------------------------------------
-# Plans
-# --------------------------------------------------------------------------------------------
-
-
-def merge_plan(plan):
-    """Merge adjacent entries of the same part and drop exact zeros (exact flows compose)."""
-    out = []
-    for part, c in plan:
-        if c == 0.0:
-            continue
-        if out and out[-1][0] == part:
-            out[-1] = (part, out[-1][1] + c)
-        else:
-            out.append((part, float(c)))
-    return tuple(out)
-
-
-def trotter_plan(parts):
-    return tuple((p, 1.0) for p in parts)
-
-
-def strang_plan(parts):
-    """Symmetric Strang palindrome: p_1/2 … p_{n−1}/2 p_n p_{n−1}/2 … p_1/2."""
-    parts = tuple(parts)
-    half = [(p, 0.5) for p in parts[:-1]]
-    return tuple(half + [(parts[-1], 1.0)] + half[::-1])
-
-
-def compose_plan(base, gammas):
-    """The plan of ``base_{γ_s h} ∘ … ∘ base_{γ_1 h}`` (γ_1 applied first), merged."""
-    return merge_plan([(p, g * c) for g in gammas for (p, c) in base])
-
-
-def two_part_plan(table: TwoPartTable, group_a, group_b):
-    """Expand the A/B sequence of a two-part table into the parts of each (commuting) group."""
-    groups = {"A": tuple(group_a), "B": tuple(group_b)}
-    return merge_plan([(p, c) for letter, c in table.sequence() for p in groups[letter]])
-
-
 class PlanStepper(Stepper):
     """Walks a plan of exact sub-flows: ``y ↦ φ_{c_n h, p_n} ∘ … ∘ φ_{c_1 h, p_1}(y)``."""
 
@@ -361,8 +323,6 @@ class TwoPartSplitting(Method):
         return two_part_plan(self.table, group_a, group_b)
 
     def make_stepper(self, model, y0, h, order=None):
-        from .cartesian import CARTESIAN_PARTS, CartesianPlanStepper, check_cartesian
-
         if order is not None and not isinstance(order, str) and all(isinstance(o, str) for o in order):
             parts = tuple(order)
             if sorted(parts) == sorted(CARTESIAN_PARTS):

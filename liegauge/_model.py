@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels as _kern
+from . import potentials as _potentials
 from .groups import so3 as SO3
 
 #: cyclic (i, j, k), indexed by k: the pair (i, j) that goes with axis k (SPEC §1)
@@ -215,8 +216,6 @@ class VibratingModel(Model):
     accessors of the blocks they share."""
 
     def _init_potential(self, potential, mass, radius, check_potential):
-        from . import potentials as _potentials
-
         if potential is None:
             potential = _potentials.Zero()
         if not isinstance(potential, _potentials.Potential):

@@ -39,7 +39,6 @@ from __future__ import annotations
 import numpy as np
 
 from ._model import PAIRS, positive_axes, vector3
-from .connections import check_connection
 from .groups import glp3 as GL3
 from .groups import so3 as SO3
 from ._chart import DEGENERATE_TOL, ChartSingularError, canonical_signs as _canonical_signs, check_gaps, svd_chart
@@ -81,6 +80,18 @@ __all__ = [
     "lie_bracket",
     "curvature_numeric",
 ]
+
+
+def _check_connection(conn, name="conn"):
+    """Raise ``ValueError`` unless ``conn`` is a connection (``liegauge.connections.Connection``: the
+    objects this module reads, ``christoffel``, ``pullback``, ``curvature_form``).  Duck-typed, so that
+    this module, which ``connections`` builds on, does not import it back."""
+    if not all(callable(getattr(conn, m, None)) for m in ("christoffel", "pullback", "curvature_form")):
+        raise ValueError(
+            f"{name} must be a liegauge.connections.Connection (e.g. connections.irrotational(), "
+            f"connections.custom(gamma_fn)); got {conn!r}"
+        )
+    return conn
 
 def _mat(X, name):
     X = np.asarray(X, dtype=float)
@@ -309,7 +320,7 @@ def connection_form(conn, xi, V, ref=None):
     The vertical part of V is the fundamental field of ``Ad_{S⁻¹} hat(λ − Γ∘ω) = Sᵗ hat(λ − Γ∘ω) S``.
     Properties (tested): ω(V) = 0 iff V horizontal; ω(Λ*) = Λ; ω((R_g)_* V) = Ad_g ω(V).
     """
-    check_connection(conn)
+    _check_connection(conn)
     R, a, S = chart(xi, ref)
     _, _, dl = _vertical_from_chart(conn, R, a, S, _mat(V, "V"))
     return np.einsum("...ji,...j->...i", S, dl)
@@ -328,7 +339,7 @@ def horizontal_part(conn, xi, V, ref=None):
 
 def horizontal_lift_vector(conn, xi, v, ref=None):
     """Horizontal lift at ξ of the base vector with chart velocities v = (ω, ȧ) (shape (..., 6))."""
-    check_connection(conn)
+    _check_connection(conn)
     v = np.asarray(v, dtype=float)
     if v.shape[-1:] != (6,):
         raise ValueError(
@@ -345,7 +356,7 @@ def horizontal_lifts(conn, xi, ref=None):
     ``E_k = (R_{e_k})_R + Γ_k (R_{e_k})_S`` — the matrix ``Rᵗ(e_k A − Γ_k A e_k) S`` — for k = 1, 2, 3,
     then ``∂/∂a_k`` — the matrix ``Rᵗ E_kk S`` (vibrations are horizontal for every connection here).
     """
-    check_connection(conn)
+    _check_connection(conn)
     R, a, S = chart(xi, ref)
     G = conn.christoffel(a)
     A = _diag(a)
@@ -362,7 +373,7 @@ def horizontal_lifts(conn, xi, ref=None):
 
 def pullback(conn, q, qdot, ref=None):
     """``𝒜(q̇) = ω(τ_* q̇)`` at q (seed §4.5) from the closed form −Γ∘ω (so(3) vector)."""
-    check_connection(conn)
+    _check_connection(conn)
     v = base_velocity(q, qdot, ref)
     R, a = base_chart(q, ref)
     return conn.pullback(a, v[..., :3])
@@ -373,7 +384,7 @@ def curvature(conn, xi, V, W, ref=None):
 
     Ω is horizontal and equivariant, so only the base parts (ω, ȧ) of V and W enter.
     """
-    check_connection(conn)
+    _check_connection(conn)
     R, a, S = chart(xi, ref)
     wV, aV, _ = _velocities(R, a, S, _mat(V, "V"))
     wW, aW, _ = _velocities(R, a, S, _mat(W, "W"))
@@ -479,7 +490,7 @@ def curvature_numeric(conn, xi, V, W, h=2e-4):
     ξ), bracketed by :func:`lie_bracket`, and fed to the connection form.  Uses neither the field
     tensors nor the paper's commutators.
     """
-    check_connection(conn)
+    _check_connection(conn)
     xi = GL3.check(xi, "xi")
     ref = chart(xi)
     xinv = np.linalg.inv(xi)

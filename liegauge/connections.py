@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import bundle
 from ._model import PAIRS, positive_axes, vector3
 
 __all__ = [
@@ -159,26 +160,18 @@ class Connection:
     # -- the connection on the bundle (delegates to liegauge.bundle) ------------------------
     def horizontal(self, xi, V, ref=None):
         """Horizontal part ``hV`` of the tangent vector V (a 3×3 matrix) at ξ."""
-        from . import bundle
-
         return bundle.horizontal_part(self, xi, V, ref=ref)
 
     def vertical(self, xi, V, ref=None):
         """Vertical part ``V − hV`` of the tangent vector V at ξ."""
-        from . import bundle
-
         return bundle.vertical_part(self, xi, V, ref=ref)
 
     def connection_form(self, xi, V, ref=None):
         """Connection 1-form ω(V) ∈ g as an so(3) vector (seed §4.4): ``vertical_part = (ω(V))*``."""
-        from . import bundle
-
         return bundle.connection_form(self, xi, V, ref=ref)
 
     def horizontal_lifts(self, xi, ref=None):
         """Horizontal lifts (E_1, E_2, E_3, ∂/∂a_1, ∂/∂a_2, ∂/∂a_3) of the base frame at ξ, (..., 6, 3, 3)."""
-        from . import bundle
-
         return bundle.horizontal_lifts(self, xi, ref=ref)
 
 

@@ -63,7 +63,8 @@ from scipy.integrate import quad
 from scipy.optimize import brentq, minimize_scalar, root
 
 from . import potentials as _pot
-from .riemann import ChartSingularError
+from .groups import so3 as SO3
+from .riemann import ChartSingularError, RiemannEllipsoid
 
 __all__ = [
     "Equilibrium",
@@ -761,8 +762,6 @@ class RelativeEquilibrium:
 
     def cartesian(self, flat=False):
         """(ξ, ξ̇) with R = S = I: ξ = A, ξ̇ = −Ω A + A Λ (``Eq.(threeterms)``)."""
-        from .groups import so3 as SO3
-
         A = np.diag(self.axes)
         xi = A.copy()
         xidot = -SO3.hat(self.omega) @ A + A @ SO3.hat(self.lam)
@@ -932,8 +931,6 @@ def polytrope_for(eq, gamma, G=1.0, mass=1.0, radius=1.0, volume=1.0):
     gamma = float(gamma)
     if not gamma > 1:
         raise ValueError(f"gamma must be > 1; got {gamma!r}")
-    from .riemann import RiemannEllipsoid
-
     model = RiemannEllipsoid(potential=_pot.SelfGravity(G), mass=mass, radius=radius, check_potential=False)
     rel = eq.in_model_units(model, volume)
     _, mu = force_residual(model.potential, rel.axes, rel.omega, rel.lam, mass, radius, incompressible=True)

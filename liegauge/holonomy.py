@@ -25,6 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from ._model import positive_axes
+from integrators.magnus import magnus4
+
+from . import connections
 from .connections import check_connection
 from .groups import so3 as SO3
 
@@ -158,7 +161,6 @@ def _lift(conn, path, ts, S0, substeps):
     """Magnus-4 on G with λ(t) = Γ(a(t)) ω(t) evaluated at all Gauss nodes in one batch."""
     # imported here, not at module level: liegauge re-exports this module's functions, and
     # `import liegauge` should not load the whole integrators package (and numba) with it
-    from integrators.magnus import magnus4
 
     def lam(t):
         a, w = path(t)
@@ -371,7 +373,6 @@ def plot_small_loop_holonomy(path, conns=None, a0=(1.3, 1.0, 0.7), eps_values=No
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from . import connections
 
     if conns is None:
         conns = [connections.irrotational(), connections.falling_cat(), connections.s_type(-1.0)]
@@ -412,7 +413,6 @@ def plot_horizontal_lift(path, conn=None, a0=(1.3, 1.0, 0.7), n_steps=400):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import connections
 
     conn = conn or connections.falling_cat()
     loop, om = falling_cat_loop(a0)

@@ -51,6 +51,8 @@ import math
 import numpy as np
 from numba import njit
 
+from integrators.splitting import KAHANLI8
+
 from . import kernels as _k
 from .kernels import (
     KernelSet,
@@ -319,8 +321,7 @@ def generator_rows(Y, params, G, use_G, out, mu):
 # -- parameters -----------------------------------------------------------------------------------
 def _kahan_li8():
     """Kahan & Li (1997) s17odr8a from the one stored table (integrators.splitting.KAHANLI8); imported
-    here, on first use, so that ``import liegauge`` does not load the integrators package."""
-    from integrators.splitting import KAHANLI8
+    (liegauge builds on integrators' tables; integrators never imports liegauge)."""
 
     return np.array(KAHANLI8.gammas, dtype=np.float64)
 
