@@ -327,7 +327,7 @@ _BERN_OVER_FACT = np.array(
 def _dexpinv_so3n(n_so3, u, v, order, out):
     """dexpinv on SO(3)^n_so3 × R^m: the SO(3) factors by ``so3.dexpinv``, identity on R^m.
 
-    ``order = q ≥ 1``: ``Σ_{k<q} B_k/k! ad_u^k v`` with ``ad_u w = −u × w`` (``so3._dexpinv_series``);
+    ``order = q ≥ 1``: ``Σ_{k<q} B_k/k! ad_u^k v`` with ``ad_u w = −u × w`` (``so3.dexpinv(order=q)``);
     ``order = 0``: the closed form ``v + ½ u×v + c(θ) u×(u×v)``, c(θ) = (1 − (θ/2)cot(θ/2))/θ², valid
     for |u| < 2π (its pole; ``so3.dexpinv`` raises there, this kernel does not check — RKMK uses ``order ≥ 1``).
     """
@@ -875,6 +875,42 @@ def batch_exp_act(kset, u, y):
     out = np.empty_like(Y)
     _mapped(_map_act_template, kset.exp_act, kset.cacheable)(U, Y, out)
     return out.reshape(batch + (kset.n_state,))
+
+
+# -- SO(3) of liegauge.groups.so3: exp and dexpinv are these kernels too ---------------------------
+_NO_PARAMS = np.zeros(0)
+
+
+@_jit
+def _so3_exp_row(w, params, out):
+    E = _rodrigues(w, 0)
+    for q in range(9):
+        out[q] = E[q]
+
+
+def _map_dexpinv_template(U, V, order, out):
+    for r in range(U.shape[0]):
+        _F(U[r], V[r], order, out[r])
+
+
+def so3_exp(w):
+    """``exp(hat(w))`` (..., 3, 3) for w (..., 3): the kernel ``_rodrigues`` (``liegauge.groups.so3.exp``)."""
+    w = np.asarray(w, dtype=np.float64)
+    rows = np.ascontiguousarray(w.reshape(-1, 3))
+    return batch_map(_so3_exp_row, rows, _NO_PARAMS, 9).reshape(w.shape[:-1] + (3, 3))
+
+
+def so3_dexpinv(u, v, order):
+    """dexpinv_u v on so(3) (..., 3), broadcasting u and v: the kernel ``_dexpinv_so3n`` — the Bernoulli
+    series truncated at ``order ≥ 1`` or the closed form for ``order = 0`` (``liegauge.groups.so3.dexpinv``)."""
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    batch = np.broadcast_shapes(u.shape[:-1], v.shape[:-1])
+    U = np.ascontiguousarray(np.broadcast_to(u, batch + (3,)).reshape(-1, 3))
+    V = np.ascontiguousarray(np.broadcast_to(v, batch + (3,)).reshape(-1, 3))
+    out = np.empty_like(U)
+    _mapped(_map_dexpinv_template, rigid_dexpinv)(U, V, int(order), out)
+    return out.reshape(batch + (3,))
 
 
 # -- user potentials given as numba functions ---------------------------------------------------

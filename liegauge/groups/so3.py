@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels as _kern
+
 name = "SO(3)"
 dim = 3  #: dimension of the Lie algebra
 matrix_shape = (3, 3)
@@ -119,11 +121,7 @@ def exp(w):
 
     With the paper's hat map ``exp(θ e_3) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]`` (seed §2.2).
     """
-    w = _vec(w)
-    A, B, _ = _series_coeffs(_theta2(w))
-    W = hat(w)
-    I = np.broadcast_to(np.eye(3), W.shape)
-    return I + A[..., None, None] * W + B[..., None, None] * (W @ W)
+    return _kern.so3_exp(_vec(w))  # the compiled Rodrigues kernel (liegauge.kernels._rodrigues)
 
 
 def log(R):
@@ -189,8 +187,8 @@ def dexpinv(u, v, order=None):
     """
     u = _vec(u, "u")
     v = _vec(v, "v")
-    if order is not None:
-        return _dexpinv_series(u, v, int(order))
+    if order is not None:  # the kernel's order 0 is the closed form; a truncation after 0 terms keeps v
+        return _kern.so3_dexpinv(u, v, max(int(order), 1))
     t2 = _theta2(u)
     if np.any(t2 >= (2 * np.pi - 1e-6) ** 2):
         # (θ/2) cot(θ/2) has a pole at θ = 2π: dexp_u is singular there (not invertible)
@@ -198,30 +196,11 @@ def dexpinv(u, v, order=None):
             f"dexpinv_u is undefined at |u| = 2π (dexp_u is singular); got |u| = {np.sqrt(np.max(t2)):.6g}. "
             "Lie-group methods keep |u| = O(h); reduce the step"
         )
-    small = t2 < 1e-2
-    th = np.sqrt(np.where(small, 1.0, t2))
-    # c(θ) = 1/12 + θ²/720 + θ⁴/30240 + θ⁶/1209600 + ...  (Bernoulli numbers)
-    cser = 1 / 12 + t2 / 720 + t2 * t2 / 30240 + t2**3 / 1209600 + t2**4 / 47900160
-    cexact = (1 - 0.5 * th / np.tan(0.5 * th)) / (th * th)
-    c = np.where(small, cser, cexact)
-    return v + 0.5 * np.cross(u, v) + c[..., None] * _ad2(u, v)
+    return _kern.so3_dexpinv(u, v, 0)  # the compiled kernel (liegauge.kernels._dexpinv_so3n)
 
 
-#: Bernoulli numbers B_0..B_8 (B_1 = -1/2), for the truncated dexpinv series.
+#: Bernoulli numbers B_0..B_8 (B_1 = -1/2) of the truncated dexpinv series (the kernel stores B_k/k!).
 BERNOULLI = (1.0, -0.5, 1 / 6, 0.0, -1 / 30, 0.0, 1 / 42, 0.0, -1 / 30)
-
-
-def _dexpinv_series(u, v, order):
-    import math
-
-    out = np.array(v, dtype=float, copy=True)
-    term = v
-    for k in range(1, max(order, 1)):
-        term = bracket(u, term)
-        Bk = BERNOULLI[k] if k < len(BERNOULLI) else 0.0
-        if Bk:
-            out = out + (Bk / math.factorial(k)) * term
-    return out
 
 
 def inverse(R):
