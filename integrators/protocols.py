@@ -8,7 +8,8 @@ Shapes: a state is a float array ``(..., n_state)`` with leading batch axes; an 
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
