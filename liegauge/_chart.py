@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels as _kern
 from ._model import PAIRS
 
 
@@ -37,10 +38,9 @@ def diag(a):
 
 def min_gap(a):
     """min over pairs of min(|a_i − a_j|, |a_i + a_j|) / max|a| — distance to the chart's singular set
-    (|a_i + a_j| matters once an axis has passed through zero)."""
-    a = np.asarray(a, dtype=float)
-    gaps = [np.minimum(np.abs(a[..., i] - a[..., j]), np.abs(a[..., i] + a[..., j])) for i, j, _ in PAIRS]
-    return np.min(np.stack(gaps, axis=-1), axis=-1) / np.max(np.abs(a), axis=-1)
+    (|a_i + a_j| matters once an axis has passed through zero): the kernel ``kernels.chart_gap``, which
+    the compiled chart guard reads too."""
+    return _kern.chart_gaps(a)
 
 
 def check_gaps(a, name, tol=DEGENERATE_TOL, what="the gauge chart ξ = Rᵗ A S"):

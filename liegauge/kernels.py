@@ -492,12 +492,32 @@ def riemann_generator(y, params, out):
 
 
 @_jit
+def chart_gap(a0, a1, a2):
+    """min over pairs of min(|a_i − a_j|, |a_i + a_j|) / max|a|: the distance to the chart's singular
+    set |a_i| = |a_j| (|a_i + a_j| matters once an axis has passed through zero; ``_chart.min_gap``)."""
+    g = min(min(abs(a1 - a2), abs(a1 + a2)), min(abs(a2 - a0), abs(a2 + a0)))
+    g = min(g, min(abs(a0 - a1), abs(a0 + a1)))
+    return g / max(abs(a0), max(abs(a1), abs(a2)))
+
+
+@_jit
+def _chart_gap_row(a, params, out):
+    out[0] = chart_gap(a[0], a[1], a[2])
+
+
+def chart_gaps(a):
+    """``chart_gap`` over the leading axes of a (..., 3) -> (...,)."""
+    a = np.asarray(a, dtype=np.float64)
+    rows = np.ascontiguousarray(a.reshape(-1, 3))
+    return batch_map(_chart_gap_row, rows, _NO_PARAMS, 1).reshape(a.shape[:-1])
+
+
+@_jit
 def riemann_chart_monitor(y, params):
     """(gap, rate) for the chart-singularity guard of ``integrators.solver.ChartGuard``:
-    gap = min |a_i − a_j| / max(a) (``RiemannEllipsoid.min_gap``) and rate = max(|ω|, |λ|),
+    gap = ``chart_gap`` (``RiemannEllipsoid.min_gap``) and rate = max(|ω|, |λ|),
     the norms of the SO(3) blocks of ``generator`` (the gauge rotation rates)."""
-    a0, a1, a2 = y[18], y[19], y[20]
-    gap = min(abs(a1 - a2), abs(a2 - a0), abs(a0 - a1)) / max(a0, max(a1, a2))
+    gap = chart_gap(y[18], y[19], y[20])
     m = params[0]
     w2 = 0.0
     l2 = 0.0
