@@ -100,3 +100,82 @@ def svd_chart(xi, name="xi", tol=DEGENERATE_TOL):
     Vt = np.where(flip[..., None, None], Vt * np.array([1.0, 1.0, -1.0])[:, None], Vt)
     R, S = canonical_signs(np.swapaxes(U, -1, -2), Vt)
     return R, s[..., None] * sv, S, s
+
+
+# -- the chart guard: the Riemann ellipsoid's own check before a step (integrators.protocols.StepGuard)
+#: a fixed step may turn R or S by at most this angle: near a_i = a_j the gauge rotation rates
+#: ω_k, λ_k ∝ (L_k − C_k)/(a_i − a_j)² blow up, and beyond ~0.5 rad per step the step no longer
+#: resolves the coupled gauge motion (the split sub-flows, and RK stages, decouple) — the run
+#: diverges or silently jumps to a wrong trajectory (SPEC §3: a splitting at h = 3e-3 diverged
+#: near a gap of 6e-4).
+MAX_ROTATION_PER_STEP = 0.5
+#: a fixed step may close at most this fraction of the remaining gap: the rates are read at the
+#: grid points only, and a passage of width ~gap/|d gap/dt| shorter than h happens *between*
+#: them (seen with Strang at h = 3e-3: the rate stayed below the limit at every grid point while
+#: the gap went 2e-3 -> 1e-4 -> 2e-3 inside one step, and the run went on with a wrong state).
+MAX_GAP_CLOSING_PER_STEP = 0.5
+#: relative gap below which the chart is given up for every method: the gauge rates are then
+#: ≳ (L_k − C_k)/(m·1e-16), beyond any step a double can represent sensibly
+MIN_GAP = 1e-8
+#: a gap above this is "far" from the singular set: a rate limit hit there is the step size's fault
+FAR_GAP = 1e-2
+
+_ADVICE = (
+    " Near a_i = a_j the chart ξ = Rᵗ A S is singular and R, S spin fast in a nearly pure gauge "
+    "motion that a fixed step cannot resolve. Use an adaptive method (method='RKMK45' with rtol/atol) "
+    "or the Cartesian form (method='StormerVerlet', which has no chart singularity)."
+)
+
+
+class ChartGuard:
+    """Watches a chart state of the Riemann ellipsoid for the a_i = a_j singularity (SPEC §3).
+
+    Every method: ``min_gap(y) < MIN_GAP`` is refused.  Fixed-step methods also: the gauge rotation
+    per step ``max(|ω|, |λ|)·h > MAX_ROTATION_PER_STEP``, or the gap closing by more than
+    ``MAX_GAP_CLOSING_PER_STEP`` of what is left in one step (the next step would jump through an
+    unresolved passage).  When the rotation limit is hit far from the singular set (gap > FAR_GAP)
+    the message says that the step size is the limit, not the chart.  One guard per run (it
+    remembers the last gap); ``RiemannEllipsoid.step_guard`` makes them.
+    """
+
+    #: (MIN_GAP, MAX_ROTATION_PER_STEP, MAX_GAP_CLOSING_PER_STEP): the compiled executors' guard
+    limits = (MIN_GAP, MAX_ROTATION_PER_STEP, MAX_GAP_CLOSING_PER_STEP)
+
+    def __init__(self, model, fixed_step):
+        self.model = model
+        self.fixed_step = bool(fixed_step)
+        self.prev_gap = None
+
+    def check(self, y, t, h):
+        """None if fine, else the message of a chart_singular status."""
+        gap = float(np.min(self.model.min_gap(y)))
+        if not np.isfinite(gap):
+            return None  # the NaN check reports it
+        prev, self.prev_gap = self.prev_gap, gap
+        where = f"chart singular at t = {t:.10g}: the shape came within a relative gap {gap:.3g} of a_i = a_j"
+        if gap < MIN_GAP:
+            return f"{where} (limit {MIN_GAP:g})." + _ADVICE
+        if not self.fixed_step:
+            return None
+        f = self.model.generator(y)
+        rate = max(float(np.max(np.linalg.norm(f[..., 0:3], axis=-1))),
+                   float(np.max(np.linalg.norm(f[..., 3:6], axis=-1))))
+        if rate * h > MAX_ROTATION_PER_STEP:
+            if gap > FAR_GAP:
+                return (
+                    f"step too large at t = {t:.10g}: the rotation rate max(|ω|, |λ|) = {rate:.3g} rad per unit time "
+                    f"turns R or S by {rate * h:.3g} rad per step at h = {h:.3g} (limit {MAX_ROTATION_PER_STEP} rad "
+                    f"per step). The shape is far from the chart's singular set (relative gap {gap:.3g}), so the "
+                    f"step size is the limit, not the chart: use h < {MAX_ROTATION_PER_STEP / rate:.3g}, or an "
+                    "adaptive method (method='RKMK45')."
+                )
+            return (
+                f"{where}; the gauge rotation rate {rate:.3g} rad per unit time turns R or S by "
+                f"{rate * h:.3g} rad per step at h = {h:.3g} (limit {MAX_ROTATION_PER_STEP} rad per step)." + _ADVICE
+            )
+        if prev is not None and prev - gap > MAX_GAP_CLOSING_PER_STEP * gap:
+            return (
+                f"{where}, and it closes by {prev - gap:.3g} per step at h = {h:.3g}: the next step would pass "
+                f"the near-singular region (a passage shorter than the step) without resolving it." + _ADVICE
+            )
+        return None

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels as _kern
-from ._chart import DEGENERATE_TOL, ChartSingularError, check_gaps, svd_chart  # noqa: F401 (re-export)
+from ._chart import DEGENERATE_TOL, ChartGuard, ChartSingularError, check_gaps, svd_chart  # noqa: F401 (re-export)
 from ._chart import diag as _diag
 from ._chart import min_gap as _min_gap
 from ._model import PAIRS, VibratingModel, positive_axes, rotate_vec, rotation, vector3
@@ -177,6 +177,11 @@ class RiemannEllipsoid(VibratingModel):
             "L_lab": self.L_lab(y),
             "kelvin": self.kelvin(y),
         }
+
+    def step_guard(self, fixed_step):
+        """A new chart guard for one run (``integrators.protocols.StepGuard``; ``_chart.ChartGuard``):
+        the model's own check before each step, which ``integrators.solve`` asks for."""
+        return ChartGuard(self, fixed_step)
 
     def min_gap(self, y):
         """min over pairs of min(|a_i − a_j|, |a_i + a_j|) / max|a|: distance to the chart's singular set."""
