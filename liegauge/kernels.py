@@ -33,6 +33,12 @@ model's float64 parameter vector built by :func:`kernels_for`):
 * ``chart_monitor(y, params)``       — (min_gap, max(|ω|, |λ|)) for the chart-singularity guard
   (Riemann ellipsoid; the other models return (inf, 0) and set ``has_chart_monitor = False``).
 
+Also here: the Cartesian (Dirichlet) form's drift and kick (``CARTESIAN``: ∂V/∂ξ = U diag(∂V/∂σ) Vᵗ
+from the SVD and the one potential kernel), the chart gap ``chart_gap`` (``_chart.min_gap``, the
+guard's monitor), and SO(3)'s exp and dexpinv (``liegauge.groups.so3`` evaluates them).  Each
+numpy face maps its kernel over the leading batch axes (``batch_energy``, ``batch_generator``,
+``batch_subflow``, ``batch_exp_act``, ``batch_map``).
+
 Potentials: every built-in potential (``Zero``, ``Harmonic``, ``Quartic``, ``Polytrope``,
 ``SelfGravity``, ``Coulomb``, ``SurfaceTension`` and ``Sum``s of them) is encoded in ``params`` as
 a list of terms (code, p1, p2) read at run time (:func:`encode_potential`), so one compiled kernel
