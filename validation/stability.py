@@ -14,7 +14,7 @@ one, and fixed-step methods make the result bit-for-bit identical.  A chunk that
 RK4 lets R drift off SO(3), and past solve's orthogonality check of its input a run cannot
 continue).
 
-Diagnostics (:func:`invariant_errors`) are taken at logarithmically spaced step counts
+Diagnostics (:func:`validation.analysis.invariant_errors`) are taken at logarithmically spaced step counts
 (``samples_per_decade`` per decade, plus the last step): at most ``samples_per_decade · log10 N + 1``
 samples, so memory stays bounded whatever N is.  Per member and sample: the relative energy
 error ``|E − E₀|/|E₀|``, the Casimir errors ``||L|² − |L₀|²|/|L₀|²`` (and for C), the drifts
@@ -57,6 +57,9 @@ import time
 
 import numpy as np
 
+# the fits and invariant errors are validation.analysis's (re-exported: the public names of this module)
+from .analysis import FIT_DECADES, RESIDUALS, drift_fit, invariant_errors, loglog_slope  # noqa: F401
+
 #: longest stretch handed to one ``solve`` call (steps): bounds the memory of a call and sets
 #: the granularity of the progress bar.  Part of the chunk layout, so it is stored and checked.
 CHUNK = 1_000_000
@@ -72,8 +75,6 @@ RUN_KEYS = ("case", "method", "h", "steps", "ensemble", "seed", "rel_perturbatio
             "chunk", "samples_per_decade")
 #: most checkpoints a run may ask for (each rewrites the file; the chunk list stays small)
 MAX_CHECKPOINTS = 100_000
-#: decades of t at the end of a run over which drift slopes are fitted
-FIT_DECADES = 3.0
 
 
 class StabilityError(ValueError):
@@ -200,76 +201,6 @@ def perturb(model, y0, members: int, rel: float = 1e-6, seed: int = 0) -> np.nda
         # constraint manifold, or every method would see the same off-manifold drift
         ys = project(ys)
     return ys
-
-
-#: diagnostics that are constraint residuals (zero on the manifold), not conserved quantities
-RESIDUALS = frozenset({"volume_error", "volume_rate"})
-
-
-def invariant_errors(model, states, inv0: dict) -> dict:
-    """Relative error of every invariant of ``states`` against ``inv0`` (module docstring).
-
-    Scalars: |v − v₀|/|v₀|; vectors: ‖v − v₀‖/‖v₀‖ (absolute when v₀ = 0); plus
-    ``orthogonality`` = the frames' defect.  Constraint residuals (keys in ``RESIDUALS``, e.g. the
-    incompressible model's ``volume_error``, already relative and zero on the manifold) are
-    reported as their size |v|, not relative to their round-off-sized starting value.  Arrays keep
-    the leading axes of ``states``.
-    """
-    states = np.asarray(states, dtype=float)
-    batch = states.shape[:-1]
-    inv = model.invariants(states)
-    out = {}
-    for key, v0 in inv0.items():
-        v, v0 = np.asarray(inv[key], dtype=float), np.asarray(v0, dtype=float)
-        if key in RESIDUALS:
-            out[key] = np.abs(v)
-            continue
-        if v.shape == batch + (3,):  # a vector invariant (L_lab, kelvin); else a scalar one
-            scale = np.linalg.norm(v0, axis=-1)
-            err = np.linalg.norm(v - v0, axis=-1)
-        else:
-            scale = np.abs(v0)
-            err = np.abs(v - v0)
-        out[key] = err / np.where(scale > 0, scale, 1.0)
-    if getattr(model, "frames", ()):
-        out["orthogonality"] = np.asarray(model.orthogonality_defect(states), dtype=float)
-    return out
-
-
-def loglog_slope(x, y):
-    """Least-squares slope and intercept of log10 y against log10 x over the points with x, y > 0.
-
-    Returns (nan, nan) with fewer than 2 usable points.  The one fit used for convergence orders
-    (study) and drift slopes (here).
-    """
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
-    if ok.sum() < 2:
-        return float("nan"), float("nan")
-    slope, icpt = np.polyfit(np.log10(x[ok]), np.log10(y[ok]), 1)
-    return float(slope), float(icpt)
-
-
-def drift_fit(t, err, decades: float = FIT_DECADES) -> dict:
-    """Drift slope: the log–log slope of the error's running maximum (its envelope: the largest
-    error so far) over the last ``decades`` of t (all of t if the run is shorter).
-
-    The envelope of a bounded, oscillating error is flat (slope 0), of a linear drift slope 1, of
-    a round-off random walk slope 1/2 (Brouwer); fitting the envelope rather than the samples keeps
-    the sampling phase of an oscillation out of the slope.
-    """
-    t, err = np.asarray(t, dtype=float), np.asarray(err, dtype=float)
-    ok = (t > 0) & np.isfinite(err) & (err > 0)
-    nan = float("nan")
-    if ok.sum() < 3:
-        return {"slope": nan, "intercept": nan, "t_from": nan, "t_to": nan, "points": int(ok.sum())}
-    t, env = t[ok], np.maximum.accumulate(err[ok])
-    t_to = float(t.max())
-    sel = t >= t_to / 10**decades
-    if sel.sum() < 3:
-        sel = np.ones_like(t, dtype=bool)
-    slope, icpt = loglog_slope(t[sel], env[sel])
-    return {"slope": slope, "intercept": icpt, "t_from": float(t[sel].min()), "t_to": t_to, "points": int(sel.sum())}
 
 
 def sample_steps(n_steps: int, per_decade: int) -> np.ndarray:

@@ -1,0 +1,51 @@
+"""``liegauge study``: the command line of the study (:func:`validation.study.run_study`)."""
+
+from __future__ import annotations
+
+import sys
+
+from ..stability import StabilityError
+from .config import DEFAULT_CONFIG, ConfigError, load_config
+from .tasks import run_study
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "study",
+        help="compare integrators: cases x methods x step sizes against the reference library",
+        description="Run a study (default: the quick study, validation/configs/quick.toml) and write "
+        "tasks.csv, results.csv, results.h5, summary.json, report.md and PNG plots to --out.",
+    )
+    p.add_argument("--config", help="study config (TOML); see validation/configs/ and `validation.study` docs")
+    p.add_argument("--quick", action="store_true", help="the quick study (the default)")
+    p.add_argument("--out", default="out/study", help="output folder (default out/study)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", help="dask.distributed scheduler address, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the finished tasks in --out even if it holds a different study")
+    p.add_argument("--force", action="store_true", help="discard the finished tasks in --out and start over")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args):
+    try:
+        if args.config and args.quick:
+            raise ConfigError("--quick and --config exclude each other (--quick is the default config)")
+        if args.workers is not None and args.workers < 1:
+            raise ConfigError(f"--workers must be >= 1; got {args.workers}")
+        path = args.config or DEFAULT_CONFIG
+        cfg = load_config(path)
+        res = run_study(cfg, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                        force=args.force, progress=not args.no_progress, config_path=path)
+    except (ConfigError, StabilityError) as e:
+        print(f"liegauge study: error: {e}", file=sys.stderr)
+        return 2
+    except RuntimeError as e:  # e.g. an unreachable dask scheduler
+        print(f"liegauge study: error: {e}", file=sys.stderr)
+        return 2
+    n_fail = sum(r["status"] != "success" for r in res["records"])
+    print(f"study {cfg['name']!r}: {len(res['records'])} tasks ({res['n_run']} run in {res['wall_time']:.1f} s, "
+          f"{res['n_reused']} reused; {n_fail} failed); report: {res['report']}")
+    return 0
