@@ -8,6 +8,7 @@ cannot change the outcome.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import shutil
@@ -22,6 +23,7 @@ from scipy.integrate import solve_ivp
 import liegauge as lg
 from liegauge import potentials as P
 from validation import cases, reference
+from validation.analysis import relative_error
 from validation.cli import main as cli_main
 
 pytestmark = pytest.mark.heyoka
@@ -42,11 +44,9 @@ def _copy(name, tmp_path):
 
 
 def _quad_drift(ref, name):
+    """Largest relative drift of a stored invariant from its first sample, differenced in real128."""
     q = ref.invariant(name, quad=True)
-    d = (q - q[0]).astype(float)
-    if q.ndim == 1:
-        return float(np.max(np.abs(d))) / abs(float(q[0]))
-    return float(np.max(np.linalg.norm(d, axis=-1))) / float(np.linalg.norm(q[0].astype(float)))
+    return float(np.max(relative_error(q, q[0], vector=q.ndim > 1)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -297,7 +297,7 @@ def test_verify_catches_samples_that_do_not_reproduce(tmp_path):
         y = f["y"][()]
         y[3, 9] *= 1 + 1e-9
         f["y"][...] = y
-    reference._write_hash(p)
+    reference.library._write_hash(p)
     reference.load(p)
     with pytest.raises(reference.ReferenceError, match=str(p)):
         reference.verify(p)
@@ -307,7 +307,7 @@ def test_other_heyoka_version_warns_with_both_versions(tmp_path):
     p = _copy("rigid_asymmetric.double", tmp_path)
     with h5py.File(p, "r+") as f:
         f.attrs["heyoka_version"] = "0.0.1"
-    reference._write_hash(p)
+    reference.library._write_hash(p)
     with pytest.warns(reference.ReferenceVersionWarning, match=rf"heyoka 0\.0\.1; this is heyoka {hy.__version__}"):
         ref = reference.load(p)
     assert ref.meta["heyoka_version"] == "0.0.1"
@@ -336,7 +336,8 @@ def test_failed_build_never_overwrites_a_good_reference(tmp_path, monkeypatch):
     def broken(*args, **kw):
         raise OSError("disk full (simulated)")
 
-    monkeypatch.setattr(reference, "_content_hash", broken)
+    # the build module's own name (validation.reference.build, the attribute, is the function build)
+    monkeypatch.setattr(importlib.import_module("validation.reference.build"), "_content_hash", broken)
     with pytest.raises(OSError, match="disk full"):
         reference.build("rigid_symmetric_top", n_samples=7, t_end=1.0, out=out)
     monkeypatch.undo()

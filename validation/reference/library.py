@@ -1,13 +1,5 @@
-"""Reference-solution library: heyoka Taylor solutions with provenance, stored in HDF5 (issue 4).
-
-::
-
-    from validation import cases, reference
-    ref = reference.build("riemann_quartic", fp="real128")   # a name or a cases.Case
-    reference.list()                  # names of the available references (embedded + cache)
-    ref = reference.load("rigid_asymmetric")                  # ref.t, ref.states, ref.model, ref.meta
-    reference.verify("rigid_asymmetric")                      # raises reference.ReferenceError
-    errors = reference.score(sol, ref)                        # dict of arrays at the common times
+"""The reference library: the HDF5 schema, the places (embedded set and cache), list, load,
+verify and show, the :class:`Reference` object, and the provenance and content hash of a file.
 
 Names and places
 ----------------
@@ -18,10 +10,6 @@ in this order: the embedded set ``validation/data/`` (shipped with the code, use
 and the cache, ``$LIEGAUGE_CACHE/references`` (default ``$XDG_CACHE_HOME/liegauge`` or
 ``~/.cache/liegauge``); ``build`` writes to the cache unless given ``out``.  Pass
 ``source="cache"`` to ``load`` to read a rebuilt copy of an embedded reference.
-
-Building never replaces a good file with a failed one: the reference is written to a temporary
-file in the target folder and moved over the old one with ``os.replace`` only after the
-integration, the forward–backward self-check and the write have succeeded.
 
 HDF5 schema (``schema = "liegauge-reference/1"``)
 --------------------------------------------------
@@ -63,15 +51,12 @@ by the JSON of all other root attributes (so provenance cannot be edited silentl
 from __future__ import annotations
 
 import builtins
-import datetime as _dt
 import hashlib
 import json
 import os
 import platform
 import subprocess
 import sys
-import tempfile
-import time as _time
 import warnings
 from pathlib import Path
 
@@ -81,28 +66,24 @@ import numpy as np
 
 import liegauge as lg
 from liegauge import potentials as P
-from liegauge.groups import so3 as SO3
 
-from . import cases as _cases
-from . import heyoka_models as hm
+from .. import cases as _cases
+from .. import heyoka_models as hm
+from ..analysis import RESIDUALS, relative_error
 
 SCHEMA = "liegauge-reference/1"
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 FP_NAMES = ("double", "real128")
 
-#: forward–backward self-check thresholds above which a build counts as failed.  A Taylor run at
-#: tol below ε returns to t0 with an error of order (steps)·ε times the growth of perturbations;
-#: these bounds are ~1e8 times that for the catalogue's cases, so only a broken run trips them.
-FB_FAIL = {"double": 1e-6, "real128": 1e-20}
 #: ``verify``: allowed relative difference between stored samples and a re-integration of a short
 #: stretch (same heyoka settings).  Same machine and version: bitwise equal from t0, and ~ε·steps
 #: from a mid-run restart (the step sequence differs); other platforms differ by round-off only.
 VERIFY_TOL = {"double": 1e-12, "real128": 1e-27}
 
 
-#: stored diagnostics that are residuals (ideally 0: the summary shows their size) and quantities
-#: that are not conserved (the summary shows their range); closure identities ``aux_*`` are residuals
-RESIDUALS = ("volume_error", "volume_rate")
+#: stored diagnostics that are residuals (ideally 0: the summary shows their size: ``RESIDUALS`` of
+#: validation.analysis) and quantities that are not conserved (the summary shows their range);
+#: closure identities ``aux_*`` are residuals
 VARYING = ("pressure_integral",)
 
 
@@ -421,18 +402,9 @@ class Reference:
             if name in VARYING:
                 lines.append(f"  diagnostic  {name:12s} range [{float(np.min(v)):.6g}, {float(np.max(v)):.6g}]")
                 continue
-            if v.ndim == 1:
-                ref = v[0]
-                drift = np.max(np.abs(v - ref)) / (abs(ref) if ref != 0 else 1.0)
-            else:
-                nrm = np.linalg.norm(v[0])
-                drift = np.max(np.linalg.norm(v - v[0], axis=-1)) / (nrm if nrm > 0 else 1.0)
-            if name in self._inv_tails:
-                q = self.invariant(name, quad=True)
-                dq = q - q[0]
-                dq = np.abs(dq.astype(float)) if q.ndim == 1 else np.linalg.norm(dq.astype(float), axis=-1)
-                nq = abs(float(q[0])) if q.ndim == 1 else float(np.linalg.norm(q[0].astype(float)))
-                drift = float(np.max(dq)) / (nq if nq > 0 else 1.0)
+            # real128 values where stored: relative_error differences them before rounding
+            q = self.invariant(name, quad=True) if name in self._inv_tails else v
+            drift = float(np.max(relative_error(q, q[0], vector=q.ndim > 1)))
             lines.append(f"  invariant   {name:12s} max relative drift {drift:.3e}")
         return "\n".join(lines)
 
@@ -555,150 +527,6 @@ def _dataset(f, name, arr):
 
 
 # ---------------------------------------------------------------------------------------------
-# build
-
-
-def build(
-    case_or_name,
-    fp="double",
-    n_samples=None,
-    out=None,
-    tol=None,
-    t_end=None,
-    form=None,
-    high_accuracy=True,
-    compact_mode=None,
-    constraint_damping="auto",
-):
-    """Integrate a case with heyoka and store the reference; returns the :class:`Reference`.
-
-    ``case_or_name``: a catalogue name or a :class:`validation.cases.Case`.  ``fp``: "double" or
-    "real128".  ``n_samples``: dense samples on a uniform grid over [t0, t_end] (default the
-    case's).  ``out``: target file (default ``cache_dir()/<case>.<fp>.h5``).  ``tol``: Taylor
-    tolerance (default ``heyoka_models.DEFAULT_TOL``).  ``form``: heyoka form (default the case's,
-    else Cartesian for Riemann ellipsoids).  ``constraint_damping``: Baumgarte rate of an
-    incompressible model ("auto" or a rate ≥ 0, see ``heyoka_models``; stored as the attribute
-    ``constraint_damping``).  Raises :class:`ReferenceError` if the run fails; an existing file at
-    ``out`` is then left untouched.
-    """
-    case = _cases.get(case_or_name)
-    if fp not in FP_NAMES:
-        raise ValueError(f"fp must be one of {FP_NAMES}; got {fp!r}")
-    n = int(n_samples if n_samples is not None else case.n_samples)
-    if n < 2:
-        raise ValueError(f"n_samples must be >= 2; got {n_samples!r}")
-    t_end = float(case.t_end if t_end is None else t_end)
-    if not (np.isfinite(t_end) and t_end > case.t0):
-        raise ValueError(f"t_end must be finite and > t0 = {case.t0}; got {t_end!r}")
-    model = case.make_model()
-    y0 = case.initial_state()
-    form = form or case.form or hm.default_form(model)
-    system = hm.system_for(model, form, fp, constraint_damping=constraint_damping)
-    compact_mode = system.default_compact_mode if compact_mode is None else bool(compact_mode)
-    tol_s = str(hm.DEFAULT_TOL[fp] if tol is None else tol)
-    name = _ref_name(case.name, fp)
-    out = Path(out) if out is not None else cache_dir() / f"{name}.h5"
-
-    t = np.linspace(case.t0, t_end, n)
-    try:
-        s0 = system.system_state0(y0)
-        ta = system.integrator(s0, tol_s, high_accuracy, compact_mode, time=t[0])
-        run = hm.integrate(system, s0, t, ta=ta)
-        # forward–backward self-check: integrate from t_end back to t0 (an incompressible system's
-        # constraint damping is reversed with time, heyoka_models.ReferenceSystem.pars)
-        if system.constraint_damping is not None:
-            ta.pars[:] = np.asarray(hm.to_fp(system.pars(backward=True), fp), dtype=ta.pars.dtype)
-        back = ta.propagate_until(hm.FP_TYPES[fp](t[0]))
-        if back[0] != hy.taylor_outcome.time_limit:
-            raise hm.IntegrationError(f"backward integration stopped with {back[0]}")
-        Y0 = np.asarray(s0, dtype=run.Y.dtype)
-        fb = float(np.max(np.abs(ta.state - Y0))) / max(1.0, float(np.max(np.abs(Y0))))
-        if not np.isfinite(fb) or fb > FB_FAIL[fp]:
-            raise hm.IntegrationError(
-                f"forward–backward self-check failed: error {fb:.3e} > {FB_FAIL[fp]:g} after returning to t0"
-            )
-        inv = system.invariants(run.Y)
-        states = system.model_states(run.Y)
-        cart = system.cartesian(run.Y)
-    except (hm.IntegrationError, ValueError, ArithmeticError) as e:
-        raise ReferenceError(
-            f"building reference {name} failed: {e}"
-            + (f"; the existing file {out} is left untouched" if out.exists() else "")
-        ) from e
-
-    meta = {
-        "schema": SCHEMA,
-        "name": name,
-        "case": case.name,
-        "description": case.description,
-        "kind": case.model_kind(),
-        "form": form,
-        "fp": fp,
-        "tol": tol_s,
-        "high_accuracy": bool(high_accuracy),
-        "compact_mode": bool(compact_mode),
-        "taylor_order": int(ta.order),
-        "variables": json.dumps(system.names),
-        "aux_variables": json.dumps(builtins.list(system.aux_names)),
-        "model": json.dumps(model_spec(model)),
-        "model_repr": repr(model),
-        "params": json.dumps(case.params, default=str),
-        "t0": float(t[0]),
-        "t_end": float(t[-1]),
-        "n_samples": int(n),
-        "n_steps": int(run.n_steps),
-        "min_h": float(run.min_h),
-        "max_h": float(run.max_h),
-        "wall_time_s": float(run.wall),
-        "cost_per_step_us": float(run.cost_us),
-        "forward_backward_error": fb,
-        **_versions(),
-        "git_commit": _git_commit(),
-        "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-    }
-    if system.constraint_damping is not None:
-        meta["constraint_damping"] = float(system.constraint_damping)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            for k, v in meta.items():
-                f.attrs[k] = v
-            _dataset(f, "t", t)
-            if fp == "real128":
-                hi, tail = split_quad(run.Y)
-                _dataset(f, "y", hi)
-                _dataset(f, "y_tail", tail)
-            else:
-                _dataset(f, "y", np.asarray(run.Y, dtype=float))
-            _dataset(f, "states", states)
-            if cart is not None and form != "cartesian":
-                _dataset(f, "cartesian", cart)
-            _dataset(f, "state0", y0)
-            g = f.create_group("invariants")
-            for k, v in inv.items():
-                if fp == "real128":
-                    hi, tail = split_quad(v)
-                    _dataset(g, k, hi)
-                    _dataset(g, f"{k}_tail", tail)
-                else:
-                    _dataset(g, k, np.asarray(v, dtype=float))
-            f.attrs["sha256"] = _content_hash(f)
-        _read(tmp)  # the file reads back and its hash holds before it replaces anything
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a reference is meant to be shared
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    meta, data = _read(out)
-    return Reference(out, meta, data, model=model)
-
-
-# ---------------------------------------------------------------------------------------------
 # verify
 
 
@@ -767,150 +595,6 @@ def verify(name, n_intervals=8, source=None):
     return report
 
 
-# ---------------------------------------------------------------------------------------------
-# score
-
-
-def _signed_permutations():
-    """The 24 rotation matrices among the signed permutations, grouped by permutation."""
-    import itertools
-
-    out = []
-    for perm in itertools.permutations(range(3)):
-        Pm = np.zeros((3, 3))
-        Pm[np.arange(3), perm] = 1.0
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            g = np.diag(signs) @ Pm
-            if np.linalg.det(g) > 0:
-                out.append((perm, g))
-    return out
-
-
-_SIGNED = _signed_permutations()
-
-
-def _align_chart(Rs, Ss, Rr, Sr):
-    """Chart symmetries (R, A, S) ↦ (g R, g A hᵗ, h S) with g, h ∈ SO(3) signed permutations of
-    one permutation (they leave ξ = Rᵗ A S unchanged): pick, per sample, the pair bringing
-    (R, S) closest to (R_ref, S_ref).  Returns g, h of shape (n, 3, 3)."""
-    G = np.array([g for _, g in _SIGNED])  # (24, 3, 3)
-    perms = [p for p, _ in _SIGNED]
-    MR = Rs @ np.swapaxes(Rr, -1, -2)  # tr(R_refᵗ g R) = tr(g R R_refᵗ)
-    MS = Ss @ np.swapaxes(Sr, -1, -2)
-    tR = np.einsum("gij,nji->ng", G, MR)
-    tS = np.einsum("gij,nji->ng", G, MS)
-    same = np.array([[perms[a] == perms[b] for b in range(24)] for a in range(24)])
-    cost = -(tR[:, :, None] + tS[:, None, :])  # larger traces = smaller angles
-    cost = np.where(same[None], cost, np.inf)
-    idx = np.argmin(cost.reshape(cost.shape[0], -1), axis=1)
-    return G[idx // 24], G[idx % 24]
-
-
-def _angle(Ra, Rb):
-    """‖log(Ra^t Rb)‖ (rotation angle)."""
-    return np.linalg.norm(SO3.log(np.swapaxes(Ra, -1, -2) @ Rb), axis=-1)
-
-
-def _get(sol, key):
-    if isinstance(sol, dict):
-        return sol.get(key)
-    return getattr(sol, key, None)
-
-
-def _rel_scalar(a, b):
-    b = np.asarray(b, dtype=float)
-    d = np.abs(np.asarray(a, dtype=float) - b)
-    return np.where(b != 0, d / np.where(b != 0, np.abs(b), 1.0), d)
-
-
-def _rel_vector(a, b):
-    nb = np.linalg.norm(b, axis=-1)
-    d = np.linalg.norm(np.asarray(a, float) - np.asarray(b, float), axis=-1)
-    return np.where(nb > 0, d / np.where(nb > 0, nb, 1.0), d)
-
-
-def score(sol, ref, rtol_time=1e-12):
-    """Errors of a solution against a reference at their common times.
-
-    ``sol`` has ``t`` (m,) and ``states`` (m, n_state) chart states, or for Cartesian methods
-    ``cartesian`` (m, 18) (chart states are then derived); dicts work too.  Times of ``sol``
-    that coincide with sample times of ``ref`` (to ``rtol_time``) are used; if there are none,
-    the reference is evaluated at ``sol.t`` by :meth:`Reference.at`.
-
-    Returns a dict of arrays over those times: ``t``; ``energy`` (relative), ``casimir_L``
-    (relative |L|² error), ``L_lab`` (relative vector error); for Riemann ellipsoids also
-    ``casimir_C``, ``kelvin``, ``xi`` (‖ξ − ξ_ref‖_F), ``xidot``, ``axes`` (max |a − a_ref| after
-    aligning the chart representatives), ``R`` and ``S`` (group distances ‖log(R_refᵗ R)‖
-    modulo the chart's symmetries (R, A, S) ↦ (gR, gAhᵗ, hS)); for rigid bodies ``L`` (relative
-    body-frame error) and ``R``; for rotation–vibration ``axes``, ``R``, ``L``.  ``source`` tells
-    whether stored samples or re-integrated values were compared.
-    """
-    model = ref.model
-    if model is None:
-        raise ReferenceError(f"reference {ref.name}: no model to evaluate invariants with")
-    t = np.asarray(_get(sol, "t"), dtype=float).ravel()
-    states = _get(sol, "states")
-    cart = _get(sol, "cartesian")
-    if states is None and cart is None:
-        raise ValueError("sol needs .t and .states (chart states) or .cartesian ((ξ, ξ̇) flattened)")
-    kind = ref.kind
-    if states is None:
-        states = hm.chart_from_cartesian(model, np.asarray(cart, dtype=float))
-    states = np.asarray(states, dtype=float).reshape(t.size, -1)
-    if states.shape[1] != model.n_state:
-        raise ValueError(f"sol.states must have shape (m, {model.n_state}) for {model!r}; got {states.shape}")
-    # common times
-    k = np.searchsorted(ref.t, t)
-    k = np.clip(k, 0, ref.t.size - 1)
-    km = np.clip(k - 1, 0, ref.t.size - 1)
-    near = np.where(np.abs(ref.t[km] - t) < np.abs(ref.t[k] - t), km, k)
-    hit = np.abs(ref.t[near] - t) <= rtol_time * np.maximum(1.0, np.abs(t))
-    if np.any(hit):
-        idx = near[hit]
-        ts, ys = t[hit], states[hit]
-        cs = None if cart is None else np.asarray(cart, float)[hit]
-        yr = ref.states[idx]
-        cr = None if ref.cartesian is None else ref.cartesian[idx]
-        invr = {kk: v[idx] for kk, v in ref.invariants.items()}
-        source = "samples"
-    else:
-        ev = ref.at(t)
-        ts, ys, cs = t, states, (None if cart is None else np.asarray(cart, float))
-        yr, cr = ev["states"], ev["cartesian"]
-        invr = {kk: np.asarray(v, dtype=float) for kk, v in ref.system.invariants(ev["Y"]).items()}
-        source = "reintegrated"
-    out = {"t": ts, "source": source}
-    if kind == "riemann":
-        if cs is None:
-            cs = model.to_cartesian_flat(ys)
-        E = model.cartesian_energy(cs[:, :9].reshape(-1, 3, 3), cs[:, 9:].reshape(-1, 3, 3))
-        Llab = model.cartesian_L_lab(cs[:, :9].reshape(-1, 3, 3), cs[:, 9:].reshape(-1, 3, 3))
-        Kel = model.cartesian_kelvin(cs[:, :9].reshape(-1, 3, 3), cs[:, 9:].reshape(-1, 3, 3))
-        out["energy"] = _rel_scalar(E, invr["energy"])
-        out["casimir_L"] = _rel_scalar(np.sum(Llab**2, -1), invr["casimir_L"])
-        out["casimir_C"] = _rel_scalar(np.sum(Kel**2, -1), invr["casimir_C"])
-        out["L_lab"] = _rel_vector(Llab, invr["L_lab"])
-        out["kelvin"] = _rel_vector(Kel, invr["kelvin"])
-        out["xi"] = np.linalg.norm(cs[:, :9] - cr[:, :9], axis=-1)
-        out["xidot"] = np.linalg.norm(cs[:, 9:] - cr[:, 9:], axis=-1)
-        Rs, Ss, Rr, Sr = model.R(ys), model.S(ys), model.R(yr), model.S(yr)
-        g, h = _align_chart(Rs, Ss, Rr, Sr)
-        As = g @ (model.axes(ys)[..., :, None] * np.eye(3)) @ np.swapaxes(h, -1, -2)
-        out["axes"] = np.max(np.abs(np.diagonal(As, axis1=-2, axis2=-1) - model.axes(yr)), axis=-1)
-        out["R"] = _angle(Rr, g @ Rs)
-        out["S"] = _angle(Sr, h @ Ss)
-    else:
-        out["energy"] = _rel_scalar(model.energy(ys), invr["energy"])
-        L = model.L(ys)
-        out["casimir_L"] = _rel_scalar(np.sum(L * L, -1), invr["casimir_L"])
-        out["L_lab"] = _rel_vector(model.L_lab(ys), invr["L_lab"])
-        out["L"] = _rel_vector(L, model.L(yr))
-        out["R"] = _angle(model.R(yr), model.R(ys))
-        if kind == "rotvib":
-            out["axes"] = np.max(np.abs(model.axes(ys) - model.axes(yr)), axis=-1)
-    return out
-
-
 def show(name, source=None):
     """A text summary of a reference (provenance, step statistics, invariant drifts)."""
     with warnings.catch_warnings(record=True) as w:
@@ -926,87 +610,3 @@ def show(name, source=None):
 def list(source=None):  # noqa: A001 - the documented API name
     """Names of the available references (embedded set + cache)."""
     return list_references(source)
-
-
-# ---------------------------------------------------------------------------------------------
-# CLI
-
-
-def add_parser(sub):
-    p = sub.add_parser("reference", help="heyoka reference solutions: list | build NAME | verify NAME | show NAME")
-    rs = p.add_subparsers(dest="reference_command", metavar="ACTION")
-    pl = rs.add_parser("list", help="list the available references and the catalogued cases")
-    pl.set_defaults(func=_cli_list)
-    pb = rs.add_parser("build", help="integrate a catalogued case with heyoka and store the reference")
-    pb.add_argument("name", help=f"case name ({', '.join(_cases.names())})")
-    pb.add_argument("--fp", choices=FP_NAMES, default="double", help="floating-point type (default double)")
-    pb.add_argument("--out", default=None, help="output file (default: the cache folder)")
-    pb.add_argument("--n-samples", type=int, default=None, help="number of dense samples (default: the case's)")
-    pb.add_argument("--t-end", type=float, default=None, help="final time (default: the case's)")
-    pb.add_argument("--tol", default=None, help="Taylor tolerance (default 1e-16 / 1e-34)")
-    pb.add_argument("--form", choices=hm.FORMS, default=None, help="heyoka form (default: Cartesian for ellipsoids)")
-    pb.add_argument(
-        "--constraint-damping",
-        default="auto",
-        help="Baumgarte rate of an incompressible model's volume constraint (default auto; 0 = none)",
-    )
-    pb.set_defaults(func=_cli_build)
-    pv = rs.add_parser("verify", help="check hash and re-integrate a short stretch")
-    pv.add_argument("name")
-    pv.set_defaults(func=_cli_verify)
-    ps = rs.add_parser("show", help="print provenance and invariant drifts")
-    ps.add_argument("name")
-    ps.set_defaults(func=_cli_show)
-    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
-    return p
-
-
-def _cli_list(args):
-    emb = set(list_references("embedded"))
-    cached = set(list_references("cache"))
-    print(f"references (embedded: {DATA_DIR}; cache: {cache_dir()}):")
-    for n in sorted(emb | cached):
-        where = "+".join(w for w, s in (("embedded", emb), ("cache", cached)) if n in s)
-        print(f"  {n:45s} {where}")
-    print("cases: " + ", ".join(_cases.names()))
-    return 0
-
-
-def _cli_build(args):
-    try:
-        w0 = _time.perf_counter()
-        ref = build(
-            args.name,
-            fp=args.fp,
-            n_samples=args.n_samples,
-            out=args.out,
-            tol=args.tol,
-            t_end=args.t_end,
-            form=args.form,
-            constraint_damping=args.constraint_damping,
-        )
-    except (ReferenceError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    print(f"built {ref.name} in {_time.perf_counter() - w0:.1f} s -> {ref.path}")
-    print(ref.summary())
-    return 0
-
-
-def _cli_verify(args):
-    try:
-        rep = verify(args.name)
-    except ReferenceError as e:
-        print(f"FAILED: {e}", file=sys.stderr)
-        return 1
-    print(f"{args.name}: OK " + ", ".join(f"{k} {v:.2e}" for k, v in rep.items()))
-    return 0
-
-
-def _cli_show(args):
-    try:
-        print(show(args.name))
-    except ReferenceError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    return 0
