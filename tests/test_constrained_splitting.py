@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 import integrators
 import liegauge as lg
 from liegauge.constrained_flows import ConstrainedRiemannEllipsoid, rattle_drift
+from validation.analysis import drift_fraction, fit_order, max_invariant_errors
 
 EPS = np.finfo(float).eps
 
@@ -32,11 +33,6 @@ def off_equilibrium_state(model):
     n = 1 / a
     ad = ad - (n @ ad) / (n @ n) * n
     return model.state(a=a, omega=(0.1, -0.05, 0.5), lam=(0.05, 0.1, -0.2), adot=ad)
-
-
-def rel_dev(v):
-    v = np.asarray(v)
-    return float(np.max(np.abs(v - v[0])) / np.max(np.abs(v[0])))
 
 
 @pytest.fixture(scope="module")
@@ -95,10 +91,11 @@ def test_constraint_and_invariants_over_ten_thousand_steps(long_run):
     random walk ~ √N ulp)."""
     model, sol = long_run
     inv = model.invariants(sol.states)
+    err = max_invariant_errors(model, sol.states)
     assert np.max(np.abs(inv["volume_error"])) <= 1e-13
     assert np.max(np.abs(inv["volume_rate"])) <= 1e-13  # Σ ȧ/a = g·p/(mP): the projection, round-off
     for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
-        assert rel_dev(inv[key]) <= 1e-12, key
+        assert err[key] <= 1e-12, (key, err[key])
 
 
 def test_energy_error_is_bounded_without_drift(long_run):
@@ -113,8 +110,7 @@ def test_energy_error_is_bounded_without_drift(long_run):
     amp1, amp2 = np.max(np.abs(dE[:half])), np.max(np.abs(dE[half:]))
     assert amp1 <= 1e-5
     assert amp2 <= 1.5 * amp1
-    slope = np.polyfit(sol.t, dE, 1)[0]
-    assert abs(slope) * sol.t[-1] <= 0.05 * max(amp1, amp2)
+    assert drift_fraction(sol.t, dE) <= 0.05  # |slope| × T / max |ΔE|
 
 
 def test_default_geodesic_drift_keeps_the_invariants():
@@ -123,9 +119,10 @@ def test_default_geodesic_drift_keeps_the_invariants():
     sol = integrators.solve(model, off_equilibrium_state(model), 20.0, h=0.02, method="Strang")
     assert sol.status == "success", sol.message
     inv = model.invariants(sol.states)
+    err = max_invariant_errors(model, sol.states)  # against y0, SPEC §7 norms
     assert np.max(np.abs(inv["volume_error"])) <= 1e-13
     for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
-        assert rel_dev(inv[key]) <= 1e-12, key
+        assert err[key] <= 1e-12, (key, err[key])
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +154,7 @@ def test_convergence_order(reference, method, drift, order, expected):
     model = make_model(drift)
     hs = [0.1, 0.05, 0.025]
     errs = [np.max(np.abs(integrators.solve(model, y0, T, h=h, method=method, order=order).y_final - ref)) for h in hs]
-    slope = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    slope = fit_order(hs, errs)["order"]  # the one harness (3 points, none on the plateau)
     assert abs(slope - expected) <= 0.35, (errs, slope)
 
 
@@ -169,7 +166,7 @@ def test_yoshida4_with_merged_rattle_drifts_drops_to_order_two(reference):
     model = make_model("rattle")
     hs = [0.1, 0.05, 0.025]
     errs = [np.max(np.abs(integrators.solve(model, y0, T, h=h, method="Yoshida4").y_final - ref)) for h in hs]
-    slope = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    slope = fit_order(hs, errs)["order"]  # the one harness (3 points, none on the plateau)
     assert slope < 3.5
 
 
@@ -200,7 +197,7 @@ def test_harmonic_trap_model_also_runs():
     assert sol.status == "success", sol.message
     inv = model.invariants(sol.states)
     assert np.max(np.abs(inv["volume_error"])) <= 1e-13
-    assert rel_dev(inv["casimir_L"]) <= 1e-12
+    assert max_invariant_errors(model, sol.states)["casimir_L"] <= 1e-12
 
 
 # ------------------------------------------------------------------------------------------
@@ -295,10 +292,11 @@ def test_compiled_run_keeps_constraint_and_invariants_over_ten_thousand_steps(dr
     assert sol.status == "success", sol.message
     assert "fast_path" in sol.stats and sol.stats["steps"] == 10_000
     inv = model.invariants(sol.states)
+    err = max_invariant_errors(model, sol.states)  # against y0, SPEC §7 norms
     assert np.max(np.abs(inv["volume_error"])) <= 4e-15
     assert np.max(np.abs(inv["volume_rate"])) <= 1e-14
     for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
-        assert rel_dev(inv[key]) <= 1e-13, (key, rel_dev(inv[key]))
+        assert err[key] <= 1e-13, (key, err[key])
 
 
 def test_compiled_rkmk4_keeps_the_group_invariants_over_ten_thousand_steps():
@@ -313,8 +311,9 @@ def test_compiled_rkmk4_keeps_the_group_invariants_over_ten_thousand_steps():
     assert sol.status == "success", sol.message
     assert "fast_path" in sol.stats and sol.stats["steps"] == 10_000
     inv = model.invariants(sol.states)
+    err = max_invariant_errors(model, sol.states)  # against y0, SPEC §7 norms
     for key in ("casimir_L", "casimir_C", "L_lab", "kelvin"):
-        assert rel_dev(inv[key]) <= 1e-13, (key, rel_dev(inv[key]))
+        assert err[key] <= 1e-13, (key, err[key])
     assert 1e-10 < np.max(np.abs(inv["volume_error"])) < 1e-3
 
 
@@ -362,7 +361,7 @@ def test_compiled_convergence_order(trap_reference, method, make, order, expecte
         sol = integrators.solve(model, y0, T, h=h, method=method, order=order)
         assert "fast_path" in sol.stats and sol.status == "success", sol.message
         errs.append(np.max(np.abs(sol.y_final - ref)))
-    slope = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    slope = fit_order(hs, errs)["order"]  # the one harness (3 points, none on the plateau)
     assert abs(slope - expected) <= 0.35, (errs, slope)
 
 

@@ -6,6 +6,7 @@ import pytest
 
 import integrators as itg
 import liegauge as lg
+from validation.analysis import loglog_slope, max_invariant_errors
 
 
 def _model_and_state():
@@ -18,13 +19,9 @@ def _model_and_state():
 
 
 def _errors(m, sol):
-    inv = m.invariants(sol.states)
-    E, C2 = inv["energy"], inv["casimir_L"]
-    return (
-        np.max(np.abs(inv["volume_error"])),
-        np.max(np.abs(E - E[0])) / abs(E[0]),
-        np.max(np.abs(C2 - C2[0])) / C2[0],
-    )
+    """(volume residual, energy error, Casimir error), the largest over the run (validation.analysis)."""
+    err = max_invariant_errors(m, sol.states)
+    return err["volume_error"], err["energy"], err["casimir_L"]
 
 
 def test_projection_keeps_the_constraint_and_improves_the_energy():
@@ -37,7 +34,7 @@ def test_projection_keeps_the_constraint_and_improves_the_energy():
             res[proj, h] = _errors(m, sol)
     # unprojected RKMK4 drifts off the surface at the method's order: the volume defect falls
     # by ≈ 2⁴ when h halves (measured 4.2e-5 → 2.7e-6, slope 3.98)
-    slope = np.log2(res[False, 0.05][0] / res[False, 0.025][0])
+    slope, _ = loglog_slope([0.05, 0.025], [res[False, 0.05][0], res[False, 0.025][0]])
     assert 3.5 < slope < 4.5, slope
     # projected: the constraint holds to round-off (a few ulps of a1a2a3 = 1; measured 4.4e-16)
     assert res[True, 0.05][0] < 1e-14 and res[True, 0.025][0] < 1e-14

@@ -15,6 +15,7 @@ import liegauge as lg
 from liegauge import bundle as B
 from liegauge import connections as C
 from liegauge.groups import so3 as SO3
+from validation.analysis import ORDER_TOL, fit_order  # STYLE.md convergence harness
 
 # importlib, not `from liegauge import holonomy`: once liegauge re-exports the *function* holonomy,
 # the package attribute `liegauge.holonomy` is that function and shadows the submodule
@@ -24,7 +25,6 @@ Hm = importlib.import_module("liegauge.holonomy")
 #: 5e-12 to 7e-12 against the 4× finer Magnus lift below); the dense output is of the same order
 DYN_TOL = 1e-10
 ROUND = 1e-13
-ORDER_TOL = 0.35  # STYLE.md convergence harness: |slope − expected| < 0.35 on ≥ 3 points
 A0 = np.array([1.3, 1.0, 0.7])
 
 
@@ -100,7 +100,7 @@ def test_lift_from_samples_is_fourth_order():
         ts = np.linspace(0, T, n + 1)
         S = Hm.horizontal_lift(conn, ts, Rf(ts), af(ts))
         errs.append(np.linalg.norm(SO3.log(S[-1].T @ ref)))
-    slope = Hm.fit_slope(T / np.array(ns), np.array(errs))
+    slope = fit_order(T / np.array(ns), errs)["order"]  # the one harness: all 4 points kept, 3.90
     assert abs(slope - 4) < ORDER_TOL, (slope, errs)
     # callables without ω: central differences of R(t) (step 6e-5: round-off ~2e-12 per node,
     # observed 1e-12) agree with the exact-ω lift
@@ -201,7 +201,7 @@ def test_small_loop_holonomy_converges_to_curvature(name, plane):
     eps = np.geomspace(0.04, 0.005, 4)
     errs, angles = Hm.small_loop_errors(conn, A0, u, v, eps, n_steps=100)
     assert np.all(angles > 0)
-    slope = Hm.fit_slope(eps, errs)
+    slope = fit_order(eps, errs)["order"]  # the error's order in ε, by the one harness (4 points kept)
     assert abs(slope - 3) < ORDER_TOL, (label, slope, errs)
     assert np.all(errs / angles < eps * 3)  # relative error O(ε): the leading term is right
     # a wrong sign or a factor 2 in F would leave an O(ε²) error: the measured one is far below
@@ -228,6 +228,7 @@ def test_plot_small_loop_holonomy(tmp_path):
         path, conns=[C.irrotational(), C.s_type(-1.0)], eps_values=np.geomspace(0.04, 0.005, 4), n_steps=60
     )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
+    # these slopes are liegauge.holonomy.fit_slope's (the plot's legend; liegauge does not import validation)
     slopes = [v[2] for v in out.values() if np.isfinite(v[2])]
     assert len(slopes) == 4 and all(abs(s - 3) < ORDER_TOL for s in slopes)
 

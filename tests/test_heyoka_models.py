@@ -21,6 +21,7 @@ import liegauge as lg
 from liegauge import potentials as P
 from validation import cases
 from validation import heyoka_models as hm
+from validation.analysis import loglog_slope
 
 pytestmark = pytest.mark.heyoka
 
@@ -434,11 +435,6 @@ def test_integration_failure_is_reported():
 # Brouwer's law and cost (slow)
 
 
-def _brouwer_slope(energy_error_rms, t):
-    slope, _ = np.polyfit(np.log10(t), np.log10(energy_error_rms), 1)
-    return slope
-
-
 @pytest.mark.slow
 def test_brouwer_law_rigid_body():
     """16 perturbed asymmetric rigid bodies, double, tol 1e-16, high accuracy: the RMS relative
@@ -464,7 +460,7 @@ def test_brouwer_law_rigid_body():
         E = 0.5 * np.sum(L * L / I, axis=1)
         errs.append((E[1:] - E[0]) / E[0])
     rms = np.sqrt(np.mean(np.square(np.array(errs, dtype=float)), axis=0))
-    slope = _brouwer_slope(rms, t)
+    slope, _ = loglog_slope(t, rms)  # Brouwer: the RMS itself, not drift_fit's running maximum
     assert abs(slope - 0.5) <= 0.15, (slope, rms)
     assert rms[-1] < 1e-12  # and the size is Brouwer's: ~1e-16 × √(steps ≈ 2.5e5) ≈ 1e-13
 
@@ -498,7 +494,7 @@ def test_brouwer_law_quartic_ellipsoid():
         )
         errs.append((E[1:] - E[0]) / E[0])
     rms = np.sqrt(np.mean(np.square(np.array(errs, dtype=float)), axis=0))
-    slope = _brouwer_slope(rms, t)
+    slope, _ = loglog_slope(t, rms)  # Brouwer: the RMS itself, not drift_fit's running maximum
     assert abs(slope - 0.5) <= 0.15, (slope, rms)
 
 

@@ -189,6 +189,7 @@ def test_maclaurin_bar_mode_growth_rate():
     rate = math.sqrt(eq.Omega2 - 4 * _mp_B11(0.97)) * w_unit
     win = (dev > 1e-6) & (dev < 1e-3)  # linear regime, after the decaying mode has died out
     assert win.sum() > 20
+    # an exponential rate (log dev against t, not log–log): not validation.analysis's power-law fits
     slope = np.polyfit(ts[win], np.log(dev[win]), 1)[0]
     # 2e-3: the straight-line fit of log|σ1 − σ2| over ~3 e-foldings is biased by what is left of
     # the decaying and oscillating modes (observed 1.4e-5)

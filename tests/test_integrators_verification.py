@@ -16,6 +16,7 @@ from scipy.integrate import solve_ivp
 import integrators as itg
 import liegauge as lg
 from integrators import Status
+from validation.analysis import ORDER_TOL, drift_fraction, fit_order, max_invariant_errors
 
 EPS = np.finfo(float).eps
 
@@ -62,7 +63,7 @@ def problems():
 #: plateau moves a point's log2 error by ≤ 0.3 and a 3-point fitted slope by ≤ 0.15.
 FLOOR = 3e-13
 #: |fitted slope − declared order| allowed (STYLE.md)
-SLOPE_TOL = 0.35
+SLOPE_TOL = ORDER_TOL
 
 #: (n0, count): the runs use n = n0·2^j steps over [0, T], j < count, i.e. h halves each time.
 #: Chosen once per method so that the errors lie between the pre-asymptotic regime and FLOOR
@@ -139,17 +140,12 @@ def run_error(model, y0, T, ref, method, n):
 
 
 def fitted_order(hs, errs, floor=FLOOR):
-    """Least-squares slope of log err against log h over the points above the plateau; a point
-    whose error fails to drop by 1.5 when h halves (order ≥ 1 gives ≥ 2) marks the plateau and ends
-    the fit."""
-    keep = []
-    for h, e in zip(hs, errs):
-        if not np.isfinite(e) or e < floor or (keep and e > keep[-1][1] / 1.5):
-            break
-        keep.append((h, e))
-    assert len(keep) >= 3, f"only {len(keep)} points above the plateau: {list(zip(hs, errs))}"
-    x, y = np.log([k[0] for k in keep]), np.log([k[1] for k in keep])
-    return float(np.polyfit(x, y, 1)[0]), keep
+    """The one harness (validation.analysis.fit_order) above this file's plateau FLOOR: the slope of
+    log err against log h from the coarsest h until the plateau (a point below FLOOR, or whose error
+    fails to drop by 2^0.5 when h halves) on ≥ 3 points; returns (slope, points kept)."""
+    fit = fit_order(hs, errs, floor=floor)
+    assert fit["points"] >= 3, f"only {fit['points']} points above the plateau: {list(zip(hs, errs))}"
+    return fit["order"], fit["points"]
 
 
 CASES = [(p, m) for p in ("rigid_body", "riemann") for m in itg.METHODS] + [
@@ -247,25 +243,11 @@ def _scenarios(slow):
     }
 
 
-def _invariant_errors(model, y0, sol):
-    inv0, inv = model.invariants(y0), model.invariants(sol.states)
-    out = {"energy": float(np.max(np.abs(inv["energy"] / inv0["energy"] - 1)))}
-    for key in ("casimir_L", "casimir_C"):
-        if key in inv0:
-            out[key] = float(np.max(np.abs(inv[key] / inv0[key] - 1)))
-    for key in ("L_lab", "kelvin"):
-        if key in inv0:
-            d = np.linalg.norm(inv[key] - inv0[key], axis=-1) / np.linalg.norm(inv0[key], axis=-1)
-            out[key] = float(np.max(d))
-    out["orthogonality"] = float(np.max(model.orthogonality_defect(sol.states)))
-    return out
-
-
 def _check_invariants(scenario, method, slow):
     model, y0, h, n, omega = _scenarios(slow)[scenario]
     sol = itg.solve(model, y0, n * h, h=h, method=method, save_every=max(1, n // 20))
     assert sol.success, sol.message
-    err = _invariant_errors(model, y0, sol)
+    err = max_invariant_errors(model, sol.states, y0)
     tol = invariant_tolerance(n, exponentials_per_step(method, model))
     etol = energy_tolerance(itg.METHODS[method].order, h, omega, n * h)
     print(
@@ -295,19 +277,12 @@ def test_classical_rk4_does_not_keep_the_invariants():
     # the contrast row of the table: same scenario, same h, same number of steps as the fast row
     model, y0, h, n, _ = _scenarios(False)["rigid_body"]
     sol = itg.solve(model, y0, n * h, h=h, method="RK4", save_every=n)
-    err = _invariant_errors(model, y0, sol)
+    err = max_invariant_errors(model, sol.states, y0)
     print("INVARIANTS rigid_body RK4 " + " ".join(f"{k}={v:.1e}" for k, v in err.items()))
     assert err["orthogonality"] > 1e-12 and err["casimir_L"] > 1e-12
 
 
 # -- long-time behaviour -------------------------------------------------------------------
-
-
-def drift_fraction(t, dE):
-    """|least-squares linear trend × duration| / max |ΔE|: ≈ 1 for a drift, ≪ 1 for a bounded
-    oscillation about zero."""
-    slope = np.polyfit(t, dE, 1)[0]
-    return abs(slope) * (t[-1] - t[0]) / np.max(np.abs(dE))
 
 
 def _energy_run(method, h, n):

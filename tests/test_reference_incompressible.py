@@ -311,6 +311,7 @@ def _bar_growth(ref, t_min=20.0, top=1e-2):
     d = sv[:, 0] - sv[:, 1]
     win = (ref.t >= t_min) & (d < top)
     assert win.sum() >= 100
+    # an exponential rate (log d against t, not log–log): not validation.analysis's power-law fits
     return float(np.polyfit(ref.t[win], np.log(d[win]), 1)[0]), d
 
 

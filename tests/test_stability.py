@@ -19,6 +19,7 @@ import pytest
 
 from test_study_fakes import FakeBackend, rigid_case
 from validation import stability as S
+from validation.analysis import invariant_errors
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -70,34 +71,6 @@ def test_perturb_moves_only_non_frame_blocks_by_the_stated_size():
     assert abs(np.std(dL) / (1e-6 * np.linalg.norm(model.L(y0))) - 1) < 0.1
     assert _bitwise_equal(ys, S.perturb(model, y0, 400, rel=1e-6, seed=3))  # seeded
     assert not np.array_equal(ys, S.perturb(model, y0, 400, rel=1e-6, seed=4))
-
-
-def test_invariant_errors_are_relative_and_zero_at_the_start():
-    case = rigid_case()
-    model, y0 = case.model, case.state0
-    inv0 = model.invariants(y0)
-    e0 = S.invariant_errors(model, y0, inv0)
-    assert set(e0) == {"energy", "casimir_L", "L_lab", "orthogonality"}
-    assert all(np.all(np.asarray(v) == 0) or k == "orthogonality" for k, v in e0.items())
-    y = y0.copy()
-    y[9:12] *= 1.001  # L scaled: |L|² and E scale by 1.001², L_lab by 1.001
-    e = S.invariant_errors(model, np.stack([y0, y]), inv0)
-    assert np.allclose(e["casimir_L"], [0, 1.001**2 - 1], rtol=1e-9, atol=0)
-    assert np.allclose(e["energy"], [0, 1.001**2 - 1], rtol=1e-9, atol=0)
-    assert np.allclose(e["L_lab"], [0, 1e-3], rtol=1e-9, atol=0)
-
-
-def test_drift_fit_recovers_known_slopes():
-    t = np.geomspace(1, 1e5, 30)
-    assert S.drift_fit(t, 3e-12 * t)["slope"] == pytest.approx(1.0, abs=1e-12)
-    fit = S.drift_fit(t, 1e-16 * np.sqrt(t))
-    assert fit["slope"] == pytest.approx(0.5, abs=1e-12) and fit["t_from"] == pytest.approx(100, rel=0.3)
-    assert np.isnan(S.drift_fit(t[:2], t[:2])["slope"])  # < 3 points: no fit
-    # a bounded oscillation: its running maximum is flat once the largest sampled value is reached
-    # (until then it rises by at most log10(2.5/0.5) over 3 decades, 0.23; here the first samples
-    # come near the top); a linear drift would give 1, and a fit to the samples scatters by ±0.4
-    tt = np.geomspace(10, 1e4, 40)
-    assert abs(S.drift_fit(tt, 1e-5 * (1.5 + np.sin(tt)))["slope"]) < 0.1
 
 
 # -- runs --------------------------------------------------------------------------------------
@@ -257,7 +230,7 @@ def test_constraint_residuals_are_reported_as_their_size():
     y0 = lg.equilibria.jacobi(0.7).state(m)
     y = y0.copy()
     y[18:21] *= (1.0 + 1e-9, 1.0, 1.0)  # volume off by 1e-9
-    errs = S.invariant_errors(m, y[None], m.invariants(y0))
+    errs = invariant_errors(m, y[None], m.invariants(y0))
     assert 0.5e-9 < errs["volume_error"][0] < 2e-9
     ys = S.perturb(m, y0, 3, rel=1e-3)
     assert np.max(np.abs(m.invariants(ys)["volume_error"])) < 1e-15  # members put back on the manifold

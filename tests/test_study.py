@@ -1,4 +1,4 @@
-"""Tests of ``liegauge study`` (validation/study.py): the order fit, the config schema and its
+"""Tests of ``liegauge study`` (validation/study/): the config schema and its
 errors, planning errors, an end-to-end study on fakes (outputs, orders, contrasts, failures),
 resume after an interruption, and the refusal to mix studies in one folder.
 
@@ -13,33 +13,12 @@ import copy
 import json
 
 import h5py
-import numpy as np
 import pytest
 
 from test_study_fakes import FakeBackend, count_calls
 from validation import engine, study
+from validation.analysis import ORDER_TOL
 from validation.cli import main as cli_main
-
-
-# -- the order fit -----------------------------------------------------------------------------
-def test_fit_order_recovers_the_slope_and_drops_plateau_and_saturation():
-    h = 0.2 / 2.0 ** np.arange(9)
-    clean = 3e-2 * h**4
-    err = clean + 1e-14  # the round-off plateau takes over at the fine end
-    err[0] = 0.5  # a saturated, pre-asymptotic point
-    fit = study.fit_order(h, err)
-    assert fit["order"] == pytest.approx(4.0, abs=0.01)
-    # kept: from the second point until the error stops falling like h^0.5 or drops below the floor
-    assert fit["h_max"] == h[1] and fit["points"] >= 3
-    assert fit["h_min"] > h[-1] and np.all(clean[h >= fit["h_min"]] > study.PLATEAU_FLOOR / 10)
-
-
-def test_fit_order_needs_three_points():
-    h = np.array([0.1, 0.05, 0.025])
-    assert study.fit_order(h, 1e-3 * h)["order"] == pytest.approx(1.0, abs=1e-12)
-    fit = study.fit_order(h, np.array([1e-3, 1e-14, 1e-14]))  # at once on the plateau
-    assert np.isnan(fit["order"]) and fit["points"] == 1
-    assert np.isnan(study.fit_order(h[:2], 1e-3 * h[:2])["order"])
 
 
 # -- configs -----------------------------------------------------------------------------------
@@ -185,7 +164,7 @@ def test_study_orders_come_out_as_declared(fake_study):
     s = json.loads((out / "summary.json").read_text())["cases"]["rigid"]
     for m, p in (("FEuler", 1), ("FRK4", 4), ("FStrang", 2)):
         assert s[m]["order_declared"] == p
-        assert abs(s[m]["order_fitted"] - p) < study.ORDER_TOL, (m, s[m])
+        assert abs(s[m]["order_fitted"] - p) < ORDER_TOL, (m, s[m])
         assert s[m]["fit_range"]["points"] >= 3
     assert s["FAdapt"]["order_fitted"] is None  # adaptive: no h to fit against
 
@@ -334,7 +313,7 @@ def test_real_study_on_the_rigid_body(tmp_path):
     res = study.run_study(cfg, tmp_path / "real", workers=1, progress=False)
     s = json.loads((tmp_path / "real" / "summary.json").read_text())["cases"]["rigid_asymmetric"]
     for m in ("RKMK4", "Strang", "RK4"):
-        assert abs(s[m]["order_fitted"] - s[m]["order_declared"]) < study.ORDER_TOL, (m, s[m])
+        assert abs(s[m]["order_fitted"] - s[m]["order_declared"]) < ORDER_TOL, (m, s[m])
     assert s["RKMK4"]["casimir_error_max"] < 1e-13 and s["Strang"]["casimir_error_max"] < 1e-13
     assert s["RK4"]["casimir_error_max"] > 1e-10
     assert all(r["status"] == "success" for r in res["records"])
@@ -356,7 +335,7 @@ def test_the_quick_study_end_to_end(tmp_path):
     for case, ms in summary["cases"].items():
         for m, s in ms.items():
             if s["order_fitted"] is not None:
-                assert abs(s["order_fitted"] - s["order_declared"]) < study.ORDER_TOL, (case, m, s)
+                assert abs(s["order_fitted"] - s["order_declared"]) < ORDER_TOL, (case, m, s)
             if m in ("RKMK4", "RKMK2", "LieEuler", "CF4", "Strang", "Yoshida4", "RKMK45"):
                 assert s["casimir_error_max"] < 1e-12, (case, m, s)
             # the Jacobi ellipsoid rotates about a principal axis with L ∥ e_3: L̇ = −ω × L = 0

@@ -16,6 +16,8 @@ import time
 
 import numpy as np
 
+from .analysis import max_invariant_errors
+
 
 def run(periods=1e4, h=0.2, perturb=0.0, method="Strang", b_over_a=0.7):
     import integrators
@@ -40,16 +42,15 @@ def run(periods=1e4, h=0.2, perturb=0.0, method="Strang", b_over_a=0.7):
     a_eq = model.axes(y_eq)
     dev = np.max(np.abs(a - a_eq) / a_eq, axis=-1)
     n = len(dev)
-    inv = model.invariants(sol.states)
-    E = inv["energy"]
+    err = max_invariant_errors(model, sol.states)
     return {
         "status": str(sol.status), "message": sol.message, "steps": sol.stats["steps"], "wall_time": wall,
         "period": period, "t_end": float(sol.t[-1]),
         "dev_first_tenth": float(np.max(dev[: max(1, n // 10)])),
         "dev_last_tenth": float(np.max(dev[-max(1, n // 10) :])),
-        "volume_error": float(np.max(np.abs(inv["volume_error"]))),
-        "energy_error": float(np.max(np.abs(E - E[0]) / abs(E[0]))),
-        "casimir_error": float(np.max(np.abs(inv["casimir_L"] - inv["casimir_L"][0]) / inv["casimir_L"][0])),
+        "volume_error": err["volume_error"],
+        "energy_error": err["energy"],
+        "casimir_error": err["casimir_L"],
     }
 
 
