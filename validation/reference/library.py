@@ -518,14 +518,6 @@ def _versions():
     }
 
 
-def _dataset(f, name, arr):
-    arr = np.asarray(arr)
-    if arr.ndim == 0 or arr.size < 64:
-        f.create_dataset(name, data=arr)
-    else:
-        f.create_dataset(name, data=arr, compression="gzip", compression_opts=6, shuffle=True)
-
-
 # ---------------------------------------------------------------------------------------------
 # verify
 

@@ -40,12 +40,14 @@ The names below are re-exported so that ``validation.study.X`` keeps working.
 
 from __future__ import annotations
 
-from ..analysis import MIN_LOCAL_SLOPE, ORDER_TOL, PLATEAU_FLOOR, SATURATION, fit_order
+from ..analysis import EPS, MIN_LOCAL_SLOPE, ORDER_TOL, PLATEAU_FLOOR, SATURATION, fit_order
 from .cli import add_parser, main
 from .config import (
     CONFIG_DIR,
+    CONVERGENCE_ONLY,
     DEFAULT_CONFIG,
     EXPERIMENT_SCHEMA,
+    LONG_ONLY,
     TOP_SCHEMA,
     ConfigError,
     config_hash,
@@ -68,7 +70,8 @@ from .tasks import (
 )
 
 __all__ = [
-    "AUTO_ERROR", "CONFIG_DIR", "DEFAULT_CONFIG", "EXPERIMENT_SCHEMA", "HEYOKA", "MIN_LOCAL_SLOPE", "MIN_TIMING",
+    "AUTO_ERROR", "CONFIG_DIR", "CONVERGENCE_ONLY", "DEFAULT_CONFIG", "EPS", "EXPERIMENT_SCHEMA", "HEYOKA",
+    "LONG_ONLY", "MIN_LOCAL_SLOPE", "MIN_TIMING",
     "ORDER_TOL", "PLATEAU_FLOOR", "SATURATION", "TASK_VERSION", "TOP_SCHEMA", "ConfigError", "HeyokaFailure",
     "Sampled", "StudyBackend", "add_parser", "analyse", "config_hash", "fit_order", "integrate", "load_config",
     "main", "parse_config", "plan", "run_study", "run_task", "tidy_rows", "write_outputs", "write_report",
