@@ -15,10 +15,15 @@ The executors are the same algorithms as the numpy ones in this package — a sp
 walked entry by entry (STYLE.md: "the executor only walks the plan"), and the RKMK stage loop
 of Munthe-Kaas (BIT 38 (1998) 92–111) for any explicit Butcher tableau — compiled with the
 kernels inlined, one state at a time, and run in parallel over the batch with ``prange``
-(ensembles).
+(ensembles) or serially for a single trajectory (no thread pool).
 
-One executor is compiled per kernel set, cached on disk by numba (see the comment above
-``_SUBFLOW``), and kept for the process.
+They take the time grid as a description (stretches of equal steps, each ending with its
+shortened last step, see the comment above ``_SUBFLOW``), never as arrays of step times, and
+write the saved states into a preallocated (n_save, batch, n_state) array: memory is
+O(saved states), and one solve() is one launch (``LAUNCHES`` counts them).
+
+One executor is compiled per kernel set and flavour, cached on disk by numba (see the comment
+above ``_SUBFLOW``), and kept for the process.
 
 :func:`solve_fast_path` is registered with ``integrators.solve`` (``register_fast_path``): for a
 model whose ``kernels`` attribute is not None, fixed-step splittings, compositions and RKMK
@@ -42,8 +47,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["CompiledRun", "run_splitting", "run_rkmk", "plan_arrays", "save_steps", "solve_fast_path",
-           "OK", "DIVERGED", "CHART_SINGULAR"]
+__all__ = ["CompiledRun", "Grid", "run_splitting", "run_rkmk", "execute", "executor", "plan_arrays", "save_steps",
+           "solve_fast_path", "LAUNCHES", "OK", "DIVERGED", "CHART_SINGULAR"]
 
 
 def save_steps(n_steps, save_every):
@@ -68,7 +73,7 @@ def plan_arrays(kern, plan):
 
 
 # -- executors ----------------------------------------------------------------------------------
-# The two executors are written once, below, as templates that call the kernels through the
+# The executors are written once, below, as templates that call the kernels through the
 # module-level names _SUBFLOW, _GENERATOR, _EXP_ACT, _DEXPINV and _DIM.  `_specialise` makes a
 # copy of a template whose globals bind those names to one kernel set and compiles it; numba
 # freezes global functions and ints at compile time, so the kernels are inlined.
@@ -79,138 +84,234 @@ def plan_arrays(kern, plan):
 # names the kernel set and a hash of the kernels' source file, because numba's cache only
 # watches the executor's own file (compiled.py) and would otherwise keep executors with stale
 # kernels inlined after kernels.py changed.
+#
+# Layers: `_walk_splitting` / `_walk_rkmk` advance ONE trajectory over a range of steps of the
+# grid; `_drive` runs a walk for every member of the batch (prange) and, for solve(), takes
+# the ensemble back to the last step at which every member was good — all in one call, so a
+# solve() launches its executor once.  `_drive` is compiled twice per (kernel set, method
+# kind): with parallel=True for ensembles and without (prange is then range) for a single
+# trajectory, which must not pay for starting numba's thread pool (~10 µs to ms under load).
+#
+# The grid is passed as a description, never as arrays of step times: stretch s has st_n[s]
+# steps, all of size st_h[s] but the last, of size st_hl[s] (the shortened step that lands on
+# the end of the stretch: t_end, or a save_at time), and st_save[s] != 0 saves the state at
+# its end.  Global step g (1-based) saves when save_every > 0 and g % save_every == 0, when it
+# ends a stretch with st_save set, or (save_last) when it is the last step of the run.
 _SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = None  # bound per kernel set by _specialise
 _DIM = 0
 _chart_check = None  # the compiled _chart_check_template of the kernel set, bound likewise
+_WALK = None  # the compiled walk (splitting or RKMK) of the kernel set, bound into _drive
 
 _EXECUTORS = {}
-
 
 #: exit codes of a trajectory (``CompiledRun.code``)
 OK, DIVERGED, CHART_SINGULAR = 0, 1, 2
 
+#: executor launches from Python, by flavour: a test counts them (one per solve() call, and the
+#: serial flavour for a single trajectory)
+LAUNCHES = {"serial": 0, "parallel": 0}
 
-def _splitting_template(parts, coeffs, y0, params, h, n_steps, save_every, merge, guard, out, fail, code,
-                        last, gprev, ginfo):
+
+@njit(cache=True)
+def _locate(st_n, g):
+    """(stretch, local index) of 0-based step g of the grid (g may equal the step count)."""
+    s = 0
+    k = g
+    while s < st_n.shape[0] and k >= st_n[s]:
+        k -= st_n[s]
+        s += 1
+    return s, k
+
+
+@njit(cache=True)
+def _step_size(st_n, st_h, st_hl, s, k):
+    """Size of local step k of stretch s (0.0 past the end of the grid)."""
+    if s >= st_n.shape[0]:
+        return 0.0
+    return st_h[s] if k < st_n[s] - 1 else st_hl[s]
+
+
+@njit(cache=True)
+def _last_save(st_n, st_save, save_every, save0, g):
+    """(step, slot) of the last state saved at or before grid point g; slot −1: none (the run
+    starts from y0).  Only used to take an ensemble back to a good step after a failure."""
+    if save_every > 0:  # save_every mode: point 0 (slot 0) and every save_every-th point
+        j = (g // save_every) * save_every
+        return j, g // save_every
+    best_step, best_slot = 0, (0 if save0 else -1)
+    count = 1 if save0 else 0
+    cum = 0
+    for s in range(st_n.shape[0]):
+        cum += st_n[s]
+        if cum > g:
+            break
+        if st_save[s] != 0:
+            best_step, best_slot = cum, count
+            count += 1
+    return best_step, best_slot
+
+
+def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
+                             save_last, write, merge, guard, out, isave, prev, ginfo, b):
+    """Walk the plan (mi = part indices, mf = fractions of h) over grid steps g_from+1 .. g_to,
+    advancing ``y`` in place; returns (failed step or −1, exit code, next save slot, guard's gap)."""
+    m = mi.shape[0]
+    n = y.shape[0]
+    p_first = mi[0]
+    p_last = mi[m - 1]
+    c_first = mf[0]
+    c_last = mf[m - 1]
+    s, k = _locate(st_n, g_from)
+    # The last sub-flow of a step and the first of the next are the same flow when the plan
+    # starts and ends with the same part (Strang, palindromic compositions).  Exact flows of
+    # one Hamiltonian form a one-parameter group, φ_s ∘ φ_t = φ_{s+t}, so they are applied
+    # as one call (FSAL-like), except where a state is saved, the run ends, or h changes (the
+    # short last step of a stretch).  The guard reads the full state at every grid point, so
+    # the caller turns merging off while it watches.
+    pending = 0.0
+    g = g_from
+    while g < g_to:
+        n_s = st_n[s]
+        hk = st_h[s] if k < n_s - 1 else st_hl[s]
+        if guard[0] > 0.0:
+            st, prev = _chart_check(y, params, hk, prev, guard, ginfo, b)
+            if st != 0:
+                return g + 1, st, isave, prev
+        g += 1
+        end = k == n_s - 1
+        save = write and ((save_every > 0 and g % save_every == 0) or (end and st_save[s] != 0)
+                          or (save_last and g == g_to))
+        if end:
+            s += 1
+            k = 0
+        else:
+            k += 1
+        _SUBFLOW(p_first, y, (c_first + pending) * hk, params)
+        pending = 0.0
+        for e in range(1, m - 1):
+            _SUBFLOW(mi[e], y, mf[e] * hk, params)
+        if m > 1:
+            if merge and not save and g < g_to and _step_size(st_n, st_h, st_hl, s, k) == hk:
+                pending = c_last
+            else:
+                _SUBFLOW(p_last, y, c_last * hk, params)
+        if not _finite(y):
+            return g, 1, isave, prev
+        if save:
+            for q in range(n):
+                out[isave, b, q] = y[q]
+            isave += 1
+    return -1, 0, isave, prev
+
+
+def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
+                        save_last, write, merge, guard, out, isave, prev, ginfo, b):
+    """RKMK over grid steps g_from+1 .. g_to: mi = (dexpinv order, stages s), mf = (a row-major
+    s×s, b); same contract as the splitting walk (``merge`` is unused)."""
+    order = mi[0]
+    ns = mi[1]
+    n = y.shape[0]
+    yi = np.empty(n)
+    K = np.empty((ns, _DIM))
+    u = np.empty(_DIM)
+    f = np.empty(_DIM)
+    gg = np.empty(_DIM)  # rows of K are filled by copy: a view K[i] per stage costs refcounting
+    s, k = _locate(st_n, g_from)
+    g = g_from
+    while g < g_to:
+        n_s = st_n[s]
+        h = st_h[s] if k < n_s - 1 else st_hl[s]
+        if guard[0] > 0.0:
+            st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
+            if st != 0:
+                return g + 1, st, isave, prev
+        g += 1
+        end = k == n_s - 1
+        save = write and ((save_every > 0 and g % save_every == 0) or (end and st_save[s] != 0)
+                          or (save_last and g == g_to))
+        if end:
+            s += 1
+            k = 0
+        else:
+            k += 1
+        # RKMK (Munthe-Kaas 1998): u_i = h Σ_j a_ij k_j, k_i = dexpinv_{u_i} f(exp(u_i)·y),
+        # y ← exp(h Σ_j b_j k_j)·y.  Stage 0 of an explicit tableau has u_0 = 0, where
+        # exp(0)·y = y and dexpinv_0 = id.
+        _GENERATOR(y, params, f)
+        for q in range(_DIM):
+            K[0, q] = f[q]
+        for i in range(1, ns):
+            for q in range(_DIM):
+                acc = 0.0
+                for j in range(i):
+                    acc += mf[i * ns + j] * K[j, q]
+                u[q] = h * acc
+            _STAGE_ACT(u, y, yi)  # exp(u_i)·y on the blocks f reads: the frames are not needed
+            _GENERATOR(yi, params, f)
+            _DEXPINV(u, f, order, gg)
+            for q in range(_DIM):
+                K[i, q] = gg[q]
+        for q in range(_DIM):
+            acc = 0.0
+            for j in range(ns):
+                acc += mf[ns * ns + j] * K[j, q]
+            u[q] = h * acc
+        _EXP_ACT(u, y, y)
+        if not _finite(y):
+            return g, 1, isave, prev
+        if save:
+            for q in range(n):
+                out[isave, b, q] = y[q]
+            isave += 1
+    return -1, 0, isave, prev
+
+
+def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, save_every, save0, save_last,
+                    merge, guard, fixup, out, fail, code, last, gprev, ginfo):
+    """Run ``n_limit`` grid steps for every member of the batch ``y0`` (nb, n), saving into the
+    preallocated ``out`` (n_save, nb, n): slots after a member's failure are NaN.
+
+    ``fixup``: the ensemble stops at its earliest failing step (solve()'s semantics), so every
+    member is taken back to the step before it — from its last saved state at or before that
+    step, re-walked without saving — and ``last`` holds that state; otherwise ``last`` is the
+    state at which each member stopped.  Returns the earliest failing step (−1: none failed).
+    """
     nb, n = y0.shape
-    m = parts.shape[0]
-    n_save = out.shape[1]
-    p_first = parts[0]
-    p_last = parts[m - 1]
-    c_first = coeffs[0]
-    c_last = coeffs[m - 1]
-    use_merge = merge and not guard[0] > 0.0  # the guard reads the full state at every grid point
+    n_save = out.shape[0]
     for b in prange(nb):
         y = y0[b].copy()
-        for q in range(n):
-            out[b, 0, q] = y[q]
-        isave = 1
-        failed = -1
-        status = 0
-        prev = gprev[b]
-        # The last sub-flow of a step and the first of the next are the same flow when the plan
-        # starts and ends with the same part (Strang, palindromic compositions).  Exact flows of
-        # one Hamiltonian form a one-parameter group, φ_s ∘ φ_t = φ_{s+t}, so they are applied
-        # as one call (FSAL-like), except where a state is saved.
-        pending = 0.0
-        for step in range(1, n_steps + 1):
-            if guard[0] > 0.0:
-                st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
-                if st != 0:
-                    failed = step
-                    status = st
-                    break
-            save = (step % save_every == 0) or (step == n_steps)
-            _SUBFLOW(p_first, y, (c_first + pending) * h, params)
-            pending = 0.0
-            for e in range(1, m - 1):
-                _SUBFLOW(parts[e], y, coeffs[e] * h, params)
-            if m > 1:
-                if use_merge and not save:
-                    pending = c_last
-                else:
-                    _SUBFLOW(p_last, y, c_last * h, params)
-            if not _finite(y):
-                failed = step
-                status = 1
-                break
-            if save:
-                for q in range(n):
-                    out[b, isave, q] = y[q]
-                isave += 1
+        isave = 0
+        if save0:
+            for q in range(n):
+                out[0, b, q] = y[q]
+            isave = 1
+        failed, status, isave, prev = _WALK(mi, mf, y, params, st_n, st_h, st_hl, st_save, 0, n_limit, save_every,
+                                            save_last, True, merge, guard, out, isave, gprev[b], ginfo, b)
         for r in range(isave, n_save):
             for q in range(n):
-                out[b, r, q] = np.nan
+                out[r, b, q] = np.nan
         for q in range(n):
             last[b, q] = y[q]
         fail[b] = failed
         code[b] = status
         gprev[b] = prev
-
-
-def _rkmk_template(A, bw, order, y0, params, h, n_steps, save_every, guard, out, fail, code, last, gprev, ginfo):
-    nb, n = y0.shape
-    s = bw.shape[0]
-    n_save = out.shape[1]
-    for tr in prange(nb):
-        y = y0[tr].copy()
-        yi = np.empty(n)
-        K = np.empty((s, _DIM))
-        u = np.empty(_DIM)
-        f = np.empty(_DIM)
-        g = np.empty(_DIM)  # rows of K are filled by copy: a view K[i] per stage costs refcounting
-        for q in range(n):
-            out[tr, 0, q] = y[q]
-        isave = 1
-        failed = -1
-        status = 0
-        prev = gprev[tr]
-        for step in range(1, n_steps + 1):
-            if guard[0] > 0.0:
-                st, prev = _chart_check(y, params, h, prev, guard, ginfo, tr)
-                if st != 0:
-                    failed = step
-                    status = st
-                    break
-            # RKMK (Munthe-Kaas 1998): u_i = h Σ_j a_ij k_j, k_i = dexpinv_{u_i} f(exp(u_i)·y),
-            # y ← exp(h Σ_j b_j k_j)·y.  Stage 0 of an explicit tableau has u_0 = 0, where
-            # exp(0)·y = y and dexpinv_0 = id.
-            _GENERATOR(y, params, f)
-            for q in range(_DIM):
-                K[0, q] = f[q]
-            for i in range(1, s):
-                for q in range(_DIM):
-                    acc = 0.0
-                    for j in range(i):
-                        acc += A[i, j] * K[j, q]
-                    u[q] = h * acc
-                _STAGE_ACT(u, y, yi)  # exp(u_i)·y on the blocks f reads: the frames are not needed
-                _GENERATOR(yi, params, f)
-                _DEXPINV(u, f, order, g)
-                for q in range(_DIM):
-                    K[i, q] = g[q]
-            for q in range(_DIM):
-                acc = 0.0
-                for j in range(s):
-                    acc += bw[j] * K[j, q]
-                u[q] = h * acc
-            _EXP_ACT(u, y, y)
-            if not _finite(y):
-                failed = step
-                status = 1
-                break
-            if (step % save_every == 0) or (step == n_steps):
+    jf = -1
+    for b in range(nb):
+        if fail[b] >= 0 and (jf < 0 or fail[b] < jf):
+            jf = fail[b]
+    if fixup:
+        if jf > 0:
+            good = jf - 1
+            off = np.zeros(4)  # the guard is off for the re-walk: every step of it was accepted
+            for b in prange(nb):
+                g0, slot = _last_save(st_n, st_save, save_every, save0, good)
+                y = y0[b].copy() if slot < 0 else out[slot, b].copy()
+                if g0 < good:
+                    _WALK(mi, mf, y, params, st_n, st_h, st_hl, st_save, g0, good, save_every, False, False, merge,
+                          off, out, 0, -1.0, ginfo, b)
                 for q in range(n):
-                    out[tr, isave, q] = y[q]
-                isave += 1
-        for r in range(isave, n_save):
-            for q in range(n):
-                out[tr, r, q] = np.nan
-        for q in range(n):
-            last[tr, q] = y[q]
-        fail[tr] = failed
-        code[tr] = status
-        gprev[tr] = prev
+                    last[b, q] = y[q]
+    return jf
 
 
 @njit(cache=True, error_model="numpy")
@@ -258,24 +359,32 @@ def _fingerprint(kern):
     return h.hexdigest()[:12]
 
 
-def _specialise(template, kern):
-    key = (template.__name__, kern.name, id(kern.subflow), id(kern.generator), id(kern.exp_act),
+_WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template}
+
+
+def _specialise(template, kern, parallel=False, walk=None):
+    """The compiled copy of ``template`` with the kernels of ``kern`` bound (cached per process
+    and on disk); ``walk`` ("splitting" or "rkmk") binds the walk into ``_drive_template``."""
+    key = (template.__name__, walk, parallel, kern.name, id(kern.subflow), id(kern.generator), id(kern.exp_act),
            id(kern.stage_act), id(kern.dexpinv), id(kern.chart_monitor))
-    if key in _EXECUTORS:
-        return _EXECUTORS[key]
+    ex = _EXECUTORS.get(key)
+    if ex is not None:
+        return ex
     binds = dict(_SUBFLOW=kern.subflow, _GENERATOR=kern.generator, _EXP_ACT=kern.exp_act,
                  _STAGE_ACT=kern.stage_act or kern.exp_act, _DEXPINV=kern.dexpinv, _MONITOR=kern.chart_monitor,
                  _DIM=int(kern.dim))
     if template is not _chart_check_template:
         binds["_chart_check"] = _specialise(_chart_check_template, kern)
+    if walk is not None:
+        binds["_WALK"] = _specialise(_WALKS[walk], kern)
     g = dict(template.__globals__)
     g.update(binds)
     fn = types.FunctionType(template.__code__, g, template.__name__)
     safe = "".join(ch if ch.isalnum() else "_" for ch in kern.name)
-    fn.__qualname__ = f"{template.__name__}__{safe}_{_fingerprint(kern)}"
+    flavour = f"_{walk}{'_par' if parallel else ''}" if walk else ""
+    fn.__qualname__ = f"{template.__name__}{flavour}__{safe}_{_fingerprint(kern)}"
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
-    parallel = template is not _chart_check_template
     try:
         ex = njit(parallel=parallel, error_model="numpy", cache=True)(fn)
     except Exception:  # pragma: no cover - an unwritable cache directory only costs compile time
@@ -284,8 +393,87 @@ def _specialise(template, kern):
     return ex
 
 
+#: (id(kernel set), walk, parallel) -> (kernel set, executor): the lookup on solve()'s path
+#: (hashing a KernelSet hashes all its fields; its identity is enough, and is kept alive here)
+_BY_SET = {}
+
+
+def executor(kern, walk, parallel):
+    """The compiled driver of ``kern`` for ``walk`` ("splitting" or "rkmk"), parallel over the
+    batch or serial (for a single trajectory: no thread pool)."""
+    kset = getattr(kern, "set", kern)
+    hit = _BY_SET.get((id(kset), walk, parallel))
+    if hit is not None and hit[0] is kset:
+        return hit[1]
+    ex = _specialise(_drive_template, kset, parallel, walk)
+    _BY_SET[(id(kset), walk, parallel)] = (kset, ex)
+    return ex
+
+
 # -- Python entry points -----------------------------------------------------------------------
-def _prepare(kern, y0, h, n_steps, save_every, guard, gap_prev):
+@dataclass(frozen=True)
+class Grid:
+    """A fixed-step grid as the executors take it: stretch s has ``st_n[s]`` steps of size
+    ``st_h[s]``, the last of size ``st_hl[s]``, and ``st_save[s]`` (0/1) saves the state at its
+    end (``integrators.solver.FixedGrid`` has the same four attributes)."""
+
+    st_n: np.ndarray
+    st_h: np.ndarray
+    st_hl: np.ndarray
+    st_save: np.ndarray
+
+    @classmethod
+    def equal(cls, h, n_steps):
+        return cls(np.array([n_steps], np.int64), np.array([h]), np.array([h]), np.zeros(1, np.int64))
+
+
+def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, save_last, merge, guard,
+            gap_prev=None, fixup=False, n_threads=None):
+    """One launch of the compiled driver: ``n_limit`` steps of ``grid`` for the batch ``y0``
+    (nb, n_state) into a preallocated (n_out, nb, n_state) output.  Returns the raw buffers
+    (out, fail, code, last, gprev, ginfo) and the earliest failing step; see ``_drive_template``."""
+    nb, n = y0.shape
+    parallel = nb > 1
+    ex = executor(kern, walk, parallel)
+    out = np.empty((n_out, nb, n))
+    ints = np.empty((2, nb), dtype=np.int64)
+    fail, code = ints[0], ints[1]
+    last = np.empty((nb, n))
+    if gap_prev is None:
+        gp = np.empty(nb)
+        gp.fill(-1.0)
+    else:
+        gp = np.array(np.broadcast_to(gap_prev, (nb,)), dtype=np.float64)
+    ginfo = np.empty((nb, 3))
+    ginfo.fill(np.nan)
+    params = np.ascontiguousarray(kern.params, dtype=np.float64)
+    args = (mi, mf, y0, params, grid.st_n, grid.st_h, grid.st_hl, grid.st_save, n_limit, save_every, save0,
+            save_last, merge, guard, fixup, out, fail, code, last, gp, ginfo)
+    if parallel:
+        LAUNCHES["parallel"] += 1
+        with _threads(n_threads):
+            jf = ex(*args)
+    else:
+        LAUNCHES["serial"] += 1
+        jf = ex(*args)
+    return out, fail, code, last, gp, ginfo, jf
+
+
+_NO_GUARD = np.zeros(4)
+
+
+def _guard_array(kern, guard):
+    if guard is None:
+        return _NO_GUARD
+    if not kern.has_chart_monitor:
+        raise ValueError(f"the compiled kernels of {kern.name} have no chart monitor; pass guard=None")
+    g = np.array([1.0, *map(float, guard)], dtype=np.float64)
+    if g.shape != (4,):
+        raise ValueError("guard must be (min_gap, max_rotation_per_step, max_gap_closing_per_step)")
+    return g
+
+
+def _prepare(kern, y0, h, n_steps, save_every):
     y = np.ascontiguousarray(y0, dtype=np.float64)
     single = y.ndim == 1
     if single:
@@ -300,26 +488,7 @@ def _prepare(kern, y0, h, n_steps, save_every, guard, gap_prev):
         raise ValueError(f"n_steps must be an integer >= 0; got {n_steps!r}")
     if int(save_every) != save_every or save_every < 1:
         raise ValueError(f"save_every must be an integer >= 1; got {save_every!r}")
-    nb = y.shape[0]
-    if guard is None:
-        g = np.zeros(4)
-    else:
-        if not kern.has_chart_monitor:
-            raise ValueError(f"the compiled kernels of {kern.name} have no chart monitor; pass guard=None")
-        g = np.array([1.0, *map(float, guard)], dtype=np.float64)
-        if g.shape != (4,):
-            raise ValueError("guard must be (min_gap, max_rotation_per_step, max_gap_closing_per_step)")
-    gp = np.full(nb, -1.0) if gap_prev is None else np.array(np.broadcast_to(gap_prev, (nb,)), dtype=np.float64)
-    steps = save_steps(int(n_steps), int(save_every)) if n_steps > 0 else np.zeros(1, np.int64)
-    bufs = dict(
-        out=np.empty((nb, steps.size, kern.n_state)),
-        fail=np.empty(nb, dtype=np.int64),
-        code=np.empty(nb, dtype=np.int64),
-        last=np.empty((nb, kern.n_state)),
-        gprev=gp,
-        ginfo=np.full((nb, 3), np.nan),
-    )
-    return y, single, h, int(n_steps), int(save_every), steps, g, bufs
+    return y, single, h, int(n_steps), int(save_every)
 
 
 @dataclass(frozen=True)
@@ -355,11 +524,16 @@ class CompiledRun:
         return bool(np.any(self.fail_step >= 0))
 
 
-def _finish(single, steps, b):
+def _run_equal(kern, walk, mi, mf, y0, h, n_steps, save_every, merge, n_threads, guard, gap_prev):
+    y, single, h, n_steps, save_every = _prepare(kern, y0, h, n_steps, save_every)
+    g = _guard_array(kern, guard)
+    steps = save_steps(n_steps, save_every) if n_steps > 0 else np.zeros(1, np.int64)
+    out, fail, code, last, gp, ginfo, _ = execute(kern, walk, mi, mf, y, Grid.equal(h, n_steps), n_steps, steps.size,
+                                                  save_every, True, True, merge, g, gap_prev, False, n_threads)
+    states = out.transpose(1, 0, 2)  # (batch, n_save, n_state), a view
     if single:
-        return CompiledRun(b["out"][0], steps, b["fail"][0].copy(), b["code"][0].copy(), b["last"][0],
-                           b["gprev"][0].copy(), b["ginfo"][0])
-    return CompiledRun(b["out"], steps, b["fail"], b["code"], b["last"], b["gprev"], b["ginfo"])
+        return CompiledRun(states[0], steps, fail[0].copy(), code[0].copy(), last[0], gp[0].copy(), ginfo[0])
+    return CompiledRun(states, steps, fail, code, last, gp, ginfo)
 
 
 class _threads:
@@ -390,41 +564,17 @@ class _threads:
 CHUNK = 16
 
 
-def run_splitting(kern, plan_parts, plan_coeffs, y0, h, n_steps, save_every=1, merge=True, n_threads=None,
-                  guard=None, gap_prev=None):
-    """Walk a splitting plan ``n_steps`` times with step ``h`` — compiled, parallel over the batch.
-
-    ``plan_parts`` (int64, part indices of ``kern.parts``) and ``plan_coeffs`` (float64,
-    fractions of h) are the flat plan of a composition (``plan_arrays`` converts a
-    ``((name, fraction), ...)`` plan).  ``merge`` fuses the last sub-flow of a step with the
-    first of the next when they are the same part (exact when the sub-flows are exact flows; off
-    while a guard watches every grid point).  ``guard = (min_gap, max_rotation_per_step,
-    max_gap_closing_per_step)`` checks each trajectory before every step as
-    ``integrators.solver.ChartGuard`` does (``gap_prev``: its last gap, from an earlier run).
-    Returns a :class:`CompiledRun`.
-    """
+def _check_plan(kern, plan_parts, plan_coeffs):
     parts = np.ascontiguousarray(plan_parts, dtype=np.int64)
     coeffs = np.ascontiguousarray(plan_coeffs, dtype=np.float64)
     if parts.ndim != 1 or parts.shape != coeffs.shape or parts.size == 0:
         raise ValueError("plan_parts and plan_coeffs must be 1-D arrays of the same nonzero length")
     if parts.min() < 0 or parts.max() >= len(kern.parts):
         raise ValueError(f"plan part indices must lie in 0..{len(kern.parts) - 1} ({list(kern.parts)}); got {parts}")
-    y, single, h, n_steps, save_every, steps, g, b = _prepare(kern, y0, h, n_steps, save_every, guard, gap_prev)
-    merge = bool(merge) and parts.size > 1 and parts[0] == parts[-1]
-    run = _specialise(_splitting_template, kern)
-    with _threads(n_threads):
-        run(parts, coeffs, y, np.ascontiguousarray(kern.params, dtype=np.float64), h, n_steps, save_every,
-            merge, g, b["out"], b["fail"], b["code"], b["last"], b["gprev"], b["ginfo"])
-    return _finish(single, steps, b)
+    return parts, coeffs
 
 
-def run_rkmk(kern, a, b, c, order, y0, h, n_steps, save_every=1, n_threads=None, guard=None, gap_prev=None):
-    """RKMK with the explicit Butcher tableau (a, b, c) and dexpinv truncated at ``order`` — compiled.
-
-    ``order = q`` keeps the terms k < q of dexpinv's Bernoulli series (``so3.dexpinv(order=q)``;
-    0: the closed form).  The model is autonomous, so ``c`` is only checked (row sums of ``a``).
-    ``guard``/``gap_prev`` as in :func:`run_splitting`.  Returns a :class:`CompiledRun`.
-    """
+def _check_tableau(a, b, c, order):
     A = np.ascontiguousarray(a, dtype=np.float64)
     bw = np.ascontiguousarray(b, dtype=np.float64)
     cc = np.asarray(c, dtype=np.float64)
@@ -437,26 +587,72 @@ def run_rkmk(kern, a, b, c, order, y0, h, n_steps, save_every=1, n_threads=None,
         raise ValueError("tableau rows of a must sum to c")
     if int(order) != order or order < 0:
         raise ValueError(f"order must be an integer >= 0 (0: exact dexpinv); got {order!r}")
-    y, single, h, n_steps, save_every, steps, g, bf = _prepare(kern, y0, h, n_steps, save_every, guard, gap_prev)
-    run = _specialise(_rkmk_template, kern)
-    with _threads(n_threads):
-        run(A, bw, int(order), y, np.ascontiguousarray(kern.params, dtype=np.float64), h, n_steps, save_every,
-            g, bf["out"], bf["fail"], bf["code"], bf["last"], bf["gprev"], bf["ginfo"])
-    return _finish(single, steps, bf)
+    return np.array([int(order), s], dtype=np.int64), np.concatenate([A.ravel(), bw])
+
+
+def run_splitting(kern, plan_parts, plan_coeffs, y0, h, n_steps, save_every=1, merge=True, n_threads=None,
+                  guard=None, gap_prev=None):
+    """Walk a splitting plan ``n_steps`` times with step ``h`` — compiled, parallel over the batch
+    (serial for a single trajectory).
+
+    ``plan_parts`` (int64, part indices of ``kern.parts``) and ``plan_coeffs`` (float64,
+    fractions of h) are the flat plan of a composition (``plan_arrays`` converts a
+    ``((name, fraction), ...)`` plan).  ``merge`` fuses the last sub-flow of a step with the
+    first of the next when they are the same part (exact when the sub-flows are exact flows; off
+    while a guard watches every grid point).  ``guard = (min_gap, max_rotation_per_step,
+    max_gap_closing_per_step)`` checks each trajectory before every step as
+    ``integrators.solver.ChartGuard`` does (``gap_prev``: its last gap, from an earlier run).
+    Returns a :class:`CompiledRun`.
+    """
+    parts, coeffs = _check_plan(kern, plan_parts, plan_coeffs)
+    merge = bool(merge) and guard is None and parts.size > 1 and parts[0] == parts[-1]
+    return _run_equal(kern, "splitting", parts, coeffs, y0, h, n_steps, save_every, merge, n_threads, guard,
+                      gap_prev)
+
+
+def run_rkmk(kern, a, b, c, order, y0, h, n_steps, save_every=1, n_threads=None, guard=None, gap_prev=None):
+    """RKMK with the explicit Butcher tableau (a, b, c) and dexpinv truncated at ``order`` — compiled.
+
+    ``order = q`` keeps the terms k < q of dexpinv's Bernoulli series (``so3.dexpinv(order=q)``;
+    0: the closed form).  The model is autonomous, so ``c`` is only checked (row sums of ``a``).
+    ``guard``/``gap_prev`` as in :func:`run_splitting`.  Returns a :class:`CompiledRun`.
+    """
+    mi, mf = _check_tableau(a, b, c, order)
+    return _run_equal(kern, "rkmk", mi, mf, y0, h, n_steps, save_every, False, n_threads, guard, gap_prev)
 
 
 # -- the fast path of integrators.solve ----------------------------------------------------------
 #: method kinds whose numpy stepper walks a plan of exact sub-flows (``splitting.PlanStepper``)
 _PLAN_KINDS = ("splitting", "composition", "two-part-splitting")
 
+#: (id(kernel set), id(method), plan) -> (kernel set, method, (walk, mi, mf, mergeable)): what
+#: solve() hands the executor, built once per process (kernel sets and registry methods do not
+#: change; the plan, which depends on the part order, is part of the key)
+_PLANS = {}
 
-def _equal_step_runs(steps):
-    """Split the step sizes of a fixed grid into maximal runs of equal h: [(k0, n, h), ...]."""
-    steps = np.asarray(steps, dtype=float)
-    if steps.size == 0:
-        return []
-    cuts = np.concatenate([[0], np.flatnonzero(steps[1:] != steps[:-1]) + 1, [steps.size]])
-    return [(int(a), int(b - a), float(steps[a])) for a, b in zip(cuts[:-1], cuts[1:])]
+
+def _method_arrays(kset, meth, stepper):
+    """(walk, mi, mf, mergeable) of a method on a kernel set, or None if it has no compiled path."""
+    from .splitting import PlanStepper
+
+    if meth.kind == "rkmk":
+        key = (id(kset), id(meth), None)
+    elif meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper:
+        key = (id(kset), id(meth), stepper.plan)
+    else:
+        return None
+    got = _PLANS.get(key)
+    if got is not None and got[0] is kset and got[1] is meth:
+        return got[2]
+    if key[2] is None:
+        tab = meth.tableau
+        mi, mf = _check_tableau(tab.A, tab.b_array, tab.c_array, int(meth.dexpinv_order))
+        spec = ("rkmk", mi, mf, False)
+    else:
+        parts, coeffs = plan_arrays(kset, stepper.plan)
+        spec = ("splitting", parts, coeffs, bool(parts.size > 1 and parts[0] == parts[-1]))
+    _PLANS[key] = (kset, meth, spec)  # the objects are kept, so their ids stay theirs
+    return spec
 
 
 def solve_fast_path(problem):
@@ -464,106 +660,74 @@ def solve_fast_path(problem):
     compiled executors when the model ships kernels (``model.kernels``, see
     ``liegauge.kernels.kernels_for``); None otherwise, and solve takes the numpy path.
 
-    It reproduces ``solver._run_fixed`` — the same grid (``fixed_grid``: equal steps, a shortened
-    last step, ``save_at`` stretches), saves, ``max_steps``, NaN check after each step and
-    ``ChartGuard`` test before each step, statuses and messages — on the same plan
+    It reproduces ``solver._run_fixed`` — the same grid (``solver.FixedGrid``: equal steps, a
+    shortened last step, ``save_at`` stretches), saves, ``max_steps``, NaN check after each step
+    and ``ChartGuard`` test before each step, statuses and messages — on the same plan
     (``stepper.plan``) or tableau, so the numpy stepper is the readable reference of this one.
-    One difference for ensembles: each member is guarded on its own gap history (numpy guards
-    the ensemble's smallest gap); as in numpy, the whole ensemble stops at the first step at
-    which any member fails, and ``y_final`` is the ensemble at the last good step.  The failing
-    step itself is judged as the numpy driver judges it (:func:`_failed_step`).
+    The whole run is ONE launch of the executor (serial for a single trajectory), writing the
+    saved states into the array that becomes ``Solution.states``.  One difference for
+    ensembles: each member is guarded on its own gap history (numpy guards the ensemble's
+    smallest gap); as in numpy, the whole ensemble stops at the first step at which any member
+    fails, and ``y_final`` is the ensemble at the last good step.  The failing step itself is
+    judged as the numpy driver judges it (:func:`_failed_step`).
     """
-    from . import solver as S
-    from .splitting import PlanStepper
-
     meth, model, stepper = problem["method"], problem["model"], problem["stepper"]
     if meth.adaptive or problem["h"] is None:
         return None
     kern = getattr(model, "kernels", None)
     if kern is None:
         return None
-    if meth.kind == "rkmk":
-        tab = meth.tableau
-        A, bw, c, q = tab.A, tab.b_array, tab.c_array, int(meth.dexpinv_order)
-
-        def advance(Y, h, n, every, guard, gp):
-            return run_rkmk(kern, A, bw, c, q, Y, h, n, every, guard=guard, gap_prev=gp)
-
-    elif meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper:
-        parts, coeffs = plan_arrays(kern, stepper.plan)
-
-        def advance(Y, h, n, every, guard, gp):
-            return run_splitting(kern, parts, coeffs, Y, h, n, every, guard=guard, gap_prev=gp)
-
-    else:
+    kset = kern.set
+    spec = _method_arrays(kset, meth, stepper)
+    if spec is None:
         return None
-    guarded = bool(stepper.chart_guard) and S.ChartGuard.maybe(model, fixed_step=True) is not None
-    if guarded and not kern.has_chart_monitor:
+    walk, mi, mf, mergeable = spec
+    from . import solver as S
+
+    guarded = bool(stepper.chart_guard) and callable(getattr(model, "min_gap", None))
+    if guarded and not kset.has_chart_monitor:
         return None  # the model has a chart singularity that these kernels cannot watch
-    guard = (S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP) if guarded else None
+    guard = (np.array([1.0, S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP]) if guarded
+             else _NO_GUARD)
 
     start = time.perf_counter()
-    t0, t_end, h = problem["t0"], problem["t_end"], problem["h"]
-    starts, steps, times, save = S.fixed_grid(t0, t_end, h, problem["save_every"], problem["save_at"])
+    grid, n_done, n_out = problem["grid"], problem["n_done"], problem["n_out"]
     y0 = problem["y0"]
     batch, n_state = y0.shape[:-1], y0.shape[-1]
     Y = y0.reshape(-1, n_state)
-    n_total = len(steps)
-    limit = min(n_total, problem["max_steps"])
-    gp = np.full(Y.shape[0], -1.0)
-    ts, Ys = [], []
-    if save[0]:
-        ts.append(times[0])
-        Ys.append(Y.reshape(batch + (n_state,)))
-    status, message, done = S.Status.SUCCESS, "", 0
-    for k0, n, hr in _equal_step_runs(steps[:limit]):
-        mask = save[k0 + 1 : k0 + n + 1]  # saves wanted at local steps 1..n
-        every = problem["save_every"] if problem["save_at"] is None and k0 % problem["save_every"] == 0 else (
-            n if not mask[:-1].any() else 1)
-        run = advance(Y, hr, n, every, guard, gp)
-        local = run.steps  # local step numbers of run.states[:, i]
-        failing = np.flatnonzero(run.fail_step >= 0)
-        if failing.size == 0:
-            for i, j in enumerate(local[1:], start=1):
-                if mask[j - 1]:
-                    ts.append(times[k0 + j])
-                    Ys.append(run.states[:, i].reshape(batch + (n_state,)))
-            Y, gp, done = run.last, run.gap_prev, k0 + n
-            continue
-        # the earliest failing step across the ensemble; at equal steps the guard (before the
-        # step) comes before the NaN check (after it), as in solver._run_fixed
-        f = run.fail_step[failing]
-        order = np.lexsort((failing, run.code[failing] != CHART_SINGULAR, f))
-        member = int(failing[order[0]])
-        jf = int(run.fail_step[member])  # local failing step; jf - 1 steps are good
-        for i, j in enumerate(local[1:], start=1):
-            if j < jf and mask[j - 1]:
-                ts.append(times[k0 + j])
-                Ys.append(run.states[:, i].reshape(batch + (n_state,)))
-        done = k0 + jf - 1
-        if jf - 1 == 0:
-            Y_good = Y
-        elif (jf - 1) in set(local.tolist()):
-            Y_good = run.states[:, int(np.searchsorted(local, jf - 1))]
-        else:  # rerun the stretch to the last good step (same arithmetic up to round-off)
-            Y_good = advance(Y, hr, jf - 1, jf - 1, guard, gp).last
-        t, hk = starts[done], steps[done]
-        who = f" (ensemble member {member}, flat index)" if batch else ""
-        status, message = _failed_step(S, model, stepper, run, member, Y_good.reshape(batch + (n_state,)),
-                                       done, t, hk)
-        message += who
-        Y = Y_good
-        break
-    else:
-        if limit < n_total:
+    every = grid.save_every if grid.save_at is None else 0
+    out, fail, code, last, _gp, ginfo, jf = execute(
+        kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, False,
+        mergeable and not guarded, guard, None, True)
+    if jf < 0:
+        done, n_keep, Y_end = n_done, n_out, last
+        if n_done < grid.total:
             status = S.Status.MAX_STEPS
-            message = (f"max_steps = {problem['max_steps']} reached at t = {starts[limit]:.10g} before "
+            message = (f"max_steps = {problem['max_steps']} reached at t = {grid.time(n_done):.10g} before "
                        f"t_end = {problem['t_end']:g}")
         else:
-            message = f"reached t_end = {t_end:g} in {n_total} steps of h = {h:g}"
-    sol = S._finish(problem, stepper, ts, Ys, status, message, done, 0, times[done], Y.reshape(batch + (n_state,)))
+            status = S.Status.SUCCESS
+            message = f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
+    else:
+        # the earliest failing step across the ensemble; at equal steps the guard (before the
+        # step) comes before the NaN check (after it), as in solver._run_fixed
+        failing = np.flatnonzero(fail >= 0)
+        f = fail[failing]
+        order = np.lexsort((failing, code[failing] != CHART_SINGULAR, f))
+        member = int(failing[order[0]])
+        done = int(fail[member]) - 1  # steps that every member took well
+        n_keep = grid.n_saved(done)
+        Y_end = last  # the executor took the ensemble back to step `done`
+        t, hk = grid.step(done)
+        who = f" (ensemble member {member}, flat index)" if batch else ""
+        run = CompiledRun(None, None, fail, code, last, None, ginfo)
+        status, message = _failed_step(S, model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk)
+        message += who
+    states = out[:n_keep].reshape((n_keep,) + batch + (n_state,))
+    sol = S._finish(problem, stepper, grid.saved_times(done), states, status, message, done, 0, grid.time(done),
+                    Y_end.reshape(batch + (n_state,)))
     sol.stats["wall_time"] = time.perf_counter() - start
-    sol.stats["fast_path"] = f"numba ({kern.name} kernels)"
+    sol.stats["fast_path"] = f"numba ({kset.name} kernels)"
     return sol
 
 

@@ -7,6 +7,7 @@ Set-up errors raise ``ValueError`` with a precise sentence; failures during a ru
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -228,20 +229,98 @@ def _n_steps(span, h):
     return max(1, math.ceil(r))
 
 
-def fixed_grid(t0, t_end, h, save_every, save_at):
-    """Step start times, step sizes, grid times (n_steps + 1) and save mask of a fixed-step run.
+def _n_steps_array(span, h):
+    """:func:`_n_steps` for an array of spans (numpy rounds half to even, like ``round``)."""
+    r = span / h
+    n = np.round(r)
+    exact = (n >= 1) & (np.abs(r - n) <= 1e-9 * np.maximum(1.0, r))
+    return np.where(exact, n, np.maximum(1.0, np.ceil(r))).astype(np.int64)
 
-    Without ``save_at``: steps t0 + k h; grid point k is saved when k % save_every == 0, so
-    ``len(t) == n_steps // save_every + 1``.  With ``save_at``: the run steps with h from one
-    save time to the next, shortening the last step of each stretch to land on it exactly.
+
+class FixedGrid:
+    """The time grid of a fixed-step run, described by stretches and never materialised.
+
+    Without ``save_at``: one stretch [t0, t_end] of steps t0 + k h; grid point g is saved when
+    g % save_every == 0, so ``len(t) == n_steps // save_every + 1``.  With ``save_at``: the run
+    steps with h from one save time to the next (stretches between the sorted marks
+    {t0, t_end, save_at}), shortening the last step of each stretch to land on it exactly, and
+    saves the stretch ends that are save times.  Stretch s has ``st_n[s]`` steps, of size
+    ``st_h[s]`` = h but the last, of size ``st_hl[s]``; ``st_save[s]`` saves its end; these four
+    arrays are what the compiled executors take (``integrators.compiled``).  Memory and set-up
+    are O(number of stretches), whatever the number of steps.
     """
-    marks = [t0, t_end] if save_at is None else sorted({t0, t_end, *save_at.tolist()})
+
+    def __init__(self, t0, t_end, h, save_every, save_at):
+        self.t0, self.t_end, self.h, self.save_every, self.save_at = t0, t_end, h, save_every, save_at
+        if save_at is None:  # one stretch (built from scalars: this is on the path of every short solve)
+            n = _n_steps(t_end - t0, h)
+            self.a, self.b = np.array([t0]), np.array([t_end])
+            self.st_n = self.cum = np.array([n], dtype=np.int64)
+            self.st_h = np.array([h])
+            self.st_hl = np.array([t_end - (t0 + (n - 1) * h)])  # the same arithmetic as below
+            self.st_save = np.zeros(1, dtype=np.int64)
+            self.save0 = True
+            self.total = n
+            return
+        marks = np.unique(np.concatenate([[t0, t_end], save_at]))  # sorted, each time once
+        a, b = marks[:-1], marks[1:]
+        n = _n_steps_array(b - a, h)
+        self.a, self.b, self.st_n = a, b, n
+        self.st_save = np.isin(b, save_at).astype(np.int64)  # the stretch ends are exact copies of the save times
+        self.save0 = bool(save_at[0] == t0)
+        self.st_h = np.full(n.shape, h)
+        self.st_hl = b - (a + (n - 1) * h)  # the last step lands on the end of its stretch exactly
+        self.cum = np.cumsum(n)  # steps up to the end of each stretch
+        self.total = int(self.cum[-1])
+
+    def step(self, g):
+        """(start time, size) of 0-based step ``g`` (0 <= g < total)."""
+        s = int(np.searchsorted(self.cum, g, side="right"))
+        k = g - (int(self.cum[s - 1]) if s else 0)
+        hk = self.h if k < self.st_n[s] - 1 else self.st_hl[s]
+        return float(self.a[s] + k * self.h), float(hk)
+
+    def time(self, g):
+        """Time of grid point ``g`` (0 <= g <= total): the end of step g."""
+        if g == 0:
+            return self.t0
+        if g == self.total:
+            return self.t_end
+        s = int(np.searchsorted(self.cum, g, side="left"))
+        if self.cum[s] == g:
+            return float(self.b[s])
+        return float(self.a[s] + (g - (int(self.cum[s - 1]) if s else 0)) * self.h)
+
+    def n_saved(self, g):
+        """Number of saved grid points among 0..g."""
+        if self.save_at is None:
+            return g // self.save_every + 1
+        return int(self.save0) + int(np.count_nonzero(self.st_save[: np.searchsorted(self.cum, g, side="right")]))
+
+    def saved_times(self, g):
+        """Times of the saved grid points among 0..g (the same arithmetic as the steps)."""
+        if self.save_at is None:
+            t = np.arange(0, g + 1, self.save_every, dtype=float)
+            last = (len(t) - 1) * self.save_every
+            t *= self.h
+            t += self.t0
+            if last == self.total:
+                t[-1] = self.t_end
+            return t
+        ends = self.b[: np.searchsorted(self.cum, g, side="right")]
+        ends = ends[self.st_save[: len(ends)] != 0]
+        return np.concatenate([[self.t0], ends]) if self.save0 else ends
+
+
+def fixed_grid(t0, t_end, h, save_every, save_at):
+    """Step start times, step sizes, grid times (n_steps + 1) and save mask of a fixed-step run,
+    materialised (for inspection and tests; the drivers walk :class:`FixedGrid` instead)."""
+    grid = FixedGrid(t0, t_end, h, save_every, save_at)
     starts, steps, times = [], [], [np.array([t0])]
-    for a, b in zip(marks[:-1], marks[1:]):
-        n = _n_steps(b - a, h)
+    for a, b, n, hl in zip(grid.a, grid.b, grid.st_n, grid.st_hl):
         st = a + np.arange(n, dtype=float) * h
         hs = np.full(n, h)
-        hs[-1] = b - st[-1]
+        hs[-1] = hl
         starts.append(st)
         steps.append(hs)
         times.append(np.append(st[1:], b))
@@ -249,9 +328,52 @@ def fixed_grid(t0, t_end, h, save_every, save_at):
     if save_at is None:
         save = np.arange(len(times)) % save_every == 0
     else:
-        wanted = set(save_at.tolist())  # the stretch ends are exact copies of the save times
-        save = np.array([t in wanted for t in times.tolist()])
+        save = np.isin(times, save_at)
     return starts, steps, times, save
+
+
+#: an output of more than this fraction of the memory available is refused before the run
+MAX_OUTPUT_FRACTION = 0.5
+#: outputs below this size (bytes) are not checked against the memory available (reading it
+#: costs more than a short run)
+_OUTPUT_CHECK_FROM = 1 << 26
+
+
+def available_memory():
+    """Bytes of memory available to a new allocation (Linux MemAvailable; else free pages)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
+        return None
+
+
+def _check_output_size(grid, n_done, n_out, values_per_save):
+    """ValueError before anything is allocated if the saved states of the run would not fit in
+    MAX_OUTPUT_FRACTION of the memory available (the alternative is a MemoryError, or swapping,
+    after the set-up)."""
+    need = 8 * n_out * (values_per_save + 1)  # float64 states and their time
+    if need < _OUTPUT_CHECK_FROM:
+        return
+    avail = available_memory()
+    if avail is None or need <= MAX_OUTPUT_FRACTION * avail:
+        return
+    if grid.save_at is None:
+        fit = max(1, int(MAX_OUTPUT_FRACTION * avail) // (8 * (values_per_save + 1)))
+        how = (f"saved with save_every = {grid.save_every}; save fewer states: a larger save_every "
+               f"(save_every = {-(-n_done // fit)} would fit) or save_at=[...] with fewer times, or take a larger h")
+    else:
+        how = f"saved at {n_out} save_at times; pass fewer save_at times"
+    raise ValueError(
+        f"the solution would hold {n_out} saved states ({need / 2**30:.3g} GiB): {n_done} steps of h = {grid.h:g} "
+        f"{how}. That is more than {MAX_OUTPUT_FRACTION:g} of the {avail / 2**30:.3g} GiB of memory available."
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -374,6 +496,16 @@ def solve(
         stepper=stepper,
         max_step=max_step,
     )
+    if not meth.adaptive:
+        # the grid is a description (O(stretches)); the step budget and the output size are
+        # settled here, before anything of the run's size is allocated
+        grid = FixedGrid(t0, t_end, h, save_every, save_at)
+        n_done = min(grid.total, max_steps)
+        n_out = grid.n_saved(n_done)
+        per_save = y0.size + (y0.size // y0.shape[-1] * 18 if getattr(stepper, "representation", "") == "cartesian"
+                              else 0)
+        _check_output_size(grid, n_done, n_out, per_save)
+        problem.update(grid=grid, n_done=n_done, n_out=n_out)
     for hook in FAST_PATHS if not project else ():  # the compiled paths know no projection
         sol = hook(problem)
         if sol is not None:
@@ -390,10 +522,14 @@ def solve(
 
 
 def _finish(problem, stepper, ts, Ys, status, message, steps, rejected, t_final, Y_final, extra=None):
+    """The Solution of a run: ``ts`` and ``Ys`` are the saved times and states, as arrays (the
+    fixed-step drivers write into a preallocated array) or lists (the adaptive ones)."""
     meth = problem["method"]
     batch = problem["y0"].shape[:-1]
     is_cart = getattr(stepper, "representation", "chart") == "cartesian"
-    if Ys:
+    if isinstance(Ys, np.ndarray):
+        Yarr = Ys
+    elif Ys:
         Yarr = np.stack(Ys)
     else:
         n = 18 if is_cart else problem["y0"].shape[-1]
@@ -458,57 +594,59 @@ def _run_fixed(problem):
 
 
 def _run_fixed_loop(problem):
+    """The numpy fixed-step driver: walks ``problem['grid']`` stretch by stretch (the grid is
+    never materialised) and writes the saved states into a preallocated array."""
     model, stepper, h = problem["model"], problem["stepper"], problem["h"]
-    starts, steps, times, save = fixed_grid(
-        problem["t0"], problem["t_end"], h, problem["save_every"], problem["save_at"]
-    )
+    grid, max_steps = problem["grid"], problem["max_steps"]
     guard = ChartGuard.maybe(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
-    ts, Ys = [], []
-    if save[0]:
-        ts.append(times[0])
-        Ys.append(y)
+    Y = np.empty((problem["n_out"],) + np.shape(y))
+    i = 0
+    if grid.save0:
+        Y[0] = y
+        i = 1
     status, message = Status.SUCCESS, ""
-    n = len(starts)
-    k = 0
+    every = grid.save_every if grid.save_at is None else 0
     step = stepper.step
-    for k in range(n):
-        if k >= problem["max_steps"]:
-            status = Status.MAX_STEPS
-            message = (
-                f"max_steps = {problem['max_steps']} reached at t = {starts[k]:.10g} before "
-                f"t_end = {problem['t_end']:g}"
-            )
-            break
-        t, hk = starts[k], steps[k]
-        try:
-            msg = guard.check(y, t, hk) if guard is not None else None
-            if msg:
-                status, message = Status.CHART_SINGULAR, msg
+    g = 0  # steps taken
+    for a, n, hl, flag in zip(grid.a.tolist(), grid.st_n.tolist(), grid.st_hl.tolist(), grid.st_save.tolist()):
+        for k in range(n):
+            if g >= max_steps:
                 break
-            y_new = step(y, t, hk)
-        except _RUN_ERRORS as exc:
-            status = _status_of(exc)
-            message = (
-                f"the model refused the state in step {k + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
-                f"{type(exc).__name__}: {exc}"
-            )
+            t, hk = a + k * h, (h if k < n - 1 else hl)
+            try:
+                msg = guard.check(y, t, hk) if guard is not None else None
+                if msg:
+                    status, message = Status.CHART_SINGULAR, msg
+                    break
+                y_new = step(y, t, hk)
+            except _RUN_ERRORS as exc:
+                status = _status_of(exc)
+                message = (
+                    f"the model refused the state in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
+                    f"{type(exc).__name__}: {exc}"
+                )
+                break
+            if not np.all(np.isfinite(y_new)):
+                status = Status.DIVERGED
+                message = (
+                    f"diverged: the state became NaN or inf in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g})"
+                )
+                break
+            y = y_new
+            g += 1
+            if (every and g % every == 0) or (flag and k == n - 1):
+                Y[i] = y
+                i += 1
+        if status is not Status.SUCCESS or g >= max_steps:
             break
-        if not np.all(np.isfinite(y_new)):
-            status = Status.DIVERGED
-            message = (
-                f"diverged: the state became NaN or inf in step {k + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g})"
-            )
-            break
-        y = y_new
-        if save[k + 1]:
-            ts.append(times[k + 1])
-            Ys.append(y)
-    else:
-        k = n
-        message = f"reached t_end = {problem['t_end']:g} in {n} steps of h = {h:g}"
-    t_final = times[k]
-    return _finish(problem, stepper, ts, Ys, status, message, k, 0, t_final, y)
+    if status is Status.SUCCESS:
+        if g < grid.total:
+            status = Status.MAX_STEPS
+            message = f"max_steps = {max_steps} reached at t = {grid.time(g):.10g} before t_end = {problem['t_end']:g}"
+        else:
+            message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}"
+    return _finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
 
 
 def _rms(x, scale):
@@ -622,6 +760,23 @@ def _run_adaptive_loop(problem):
     return _finish(problem, stepper, ts, Ys, status, message, accepted, rejected, t, y)
 
 
+def _flat_rhs(model):
+    """``fun(t, y)`` for scipy's solvers: the model's compiled rhs kernel called directly when it
+    ships one (``model.kernels.rhs``: no per-call dispatch through ``model.rhs``), else ``model.rhs``."""
+    kern = getattr(model, "kernels", None)
+    rhs = getattr(kern, "rhs", None) if kern is not None else None
+    if rhs is None:
+        return model.rhs
+    params, n = kern.params, model.n_state
+
+    def fun(t, y):
+        out = np.empty(n)
+        rhs(y, params, out)
+        return out
+
+    return fun
+
+
 def _run_scipy(problem):
     model, meth = problem["model"], problem["method"]
     t0, t_end, rtol, atol = problem["t0"], problem["t_end"], problem["rtol"], problem["atol"]
@@ -637,7 +792,7 @@ def _run_scipy(problem):
     guard = ChartGuard.maybe(model, fixed_step=False)
     members = y0.reshape(-1, y0.shape[-1])
     results = []
-    fun = model.rhs
+    fun = _flat_rhs(model)
     for ym in members:
         solver = cls(
             fun,

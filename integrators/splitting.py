@@ -298,9 +298,15 @@ class Splitting(Method):
         self.kind = kind or ("splitting" if len(self.gammas) == 1 else "composition")
 
     def plan(self, parts):
-        """The flat plan of (part, fraction of h) for the part order ``parts``."""
-        base = trotter_plan(parts) if self.base == "trotter" else strang_plan(parts)
-        return compose_plan(base, self.gammas)
+        """The flat plan of (part, fraction of h) for the part order ``parts`` (a tuple: built
+        once per part order and kept, since every solve() asks for it)."""
+        parts = tuple(parts)
+        cache = self.__dict__.setdefault("_plans", {})
+        plan = cache.get(parts)
+        if plan is None:
+            base = trotter_plan(parts) if self.base == "trotter" else strang_plan(parts)
+            plan = cache[parts] = compose_plan(base, self.gammas)
+        return plan
 
     def make_stepper(self, model, y0, h, order=None):
         parts = check_part_order(self.name, model, order)

@@ -121,6 +121,9 @@ class Model:
                 f"{name} must have shape (..., {self.n_state}) for {type(self).__name__} "
                 f"(layout {list(self.layout)}); got shape {y.shape}"
             )
+        kern = self.kernels if self.frames else None
+        if kern is not None and _clearly_valid(y, self, frames):
+            return y  # the compiled test (liegauge.kernels.state_clearly_valid) accepts only what follows accepts
         if not np.all(np.isfinite(y)):
             raise ValueError(f"{name} contains NaN or inf")
         if frames:
@@ -135,10 +138,27 @@ class Model:
         """The compiled (numba) kernels of this model (``liegauge.kernels``), or None when it has
         none (user subclasses; SelfGravity, Coulomb, SurfaceTension, Custom potentials): then
         ``integrators.solve`` takes the numpy path, which is the readable reference the compiled
-        code is tested against (tests/test_compiled.py)."""
-        from .kernels import kernels_for  # numba is imported on first use only
+        code is tested against (tests/test_compiled.py).
 
-        return kernels_for(self)
+        Built once per instance (a model's parameters are fixed when it is constructed; nothing
+        in liegauge changes them afterwards): this is on the path of every ``solve`` call."""
+        cached = self.__dict__.get("_kernels_cache")
+        if cached is None:
+            from .kernels import kernels_for  # numba is imported on first use only
+
+            cached = self.__dict__["_kernels_cache"] = (kernels_for(self),)
+        return cached[0]
+
+    def _compiled_rhs(self, y):
+        """ẏ from the compiled rhs kernel (``liegauge.kernels``: the generator kernel acting
+        infinitesimally), or None when the model has none or ``y`` is not a state of it (the
+        numpy formula then runs, or words the shape error)."""
+        kern = self.kernels
+        if kern is None or kern.set.rhs is None or np.shape(y)[-1:] != (self.n_state,):
+            return None
+        from .kernels import evaluate_rhs
+
+        return evaluate_rhs(kern, y)
 
     def orthogonality_defect(self, y):
         """max over the frames of ‖RᵗR - I‖_F (SPEC §7)."""
@@ -167,6 +187,20 @@ class Model:
     def flat_rhs(self, t, y):
         """``rhs`` for ``scipy.integrate.solve_ivp`` (1-D state)."""
         return self.rhs(t, y)
+
+
+def _clearly_valid(y, model, frames):
+    """The compiled acceptance test of ``check_state`` (frames: also the orthogonality of the frames)."""
+    from .kernels import state_clearly_valid
+
+    offs = type(model).__dict__.get("_frame_offsets")
+    if offs is None:
+        offs = np.array([model.layout[f][0] for f in model.frames], dtype=np.int64)
+        type(model)._frame_offsets = offs
+    y2 = y.reshape(-1, model.n_state) if y.ndim != 2 else y
+    if not y2.flags.c_contiguous:
+        return False
+    return bool(state_clearly_valid(y2, offs if frames else offs[:0], float(model.orthogonality_tol)))
 
 
 def rotate_frame(Q, R):

@@ -588,6 +588,10 @@ class KernelSet:
     chart_monitor: object = no_chart_monitor
     #: whether the model has a chart singularity to watch (``min_gap``)
     has_chart_monitor: bool = False
+    #: ``rhs(y, params, out)``: ẏ of the flat state (the generator acting infinitesimally), for
+    #: the classical and scipy methods; ``rhs_batch(Y, params, out)`` the same over rows
+    rhs: object = None
+    rhs_batch: object = None
 
 
 RIGID_BODY = KernelSet("RigidBody", rigid_subflow, rigid_generator, rigid_exp_act, rigid_dexpinv, rigid_energy,
@@ -635,3 +639,144 @@ def kernels_for(model):
         params = np.concatenate([[model.m], terms]).astype(np.float64)
         return Kernels(RIEMANN if cls is RiemannEllipsoid else ROTATION_VIBRATION, params)
     return None
+
+
+# -- appended: a fast acceptance test of input states, and the flattened vector fields ------------
+@_jit
+def state_clearly_valid(y, frame_offsets, tol):
+    """True when every entry of the (batch, n_state) array ``y`` is finite and every 3×3 frame
+    block (row-major, at ``frame_offsets``) is orthogonal to well within ``tol``
+    (‖RᵗR − I‖_F ≤ tol/2) with det R > 0 — the test of ``so3.check`` with a margin.
+
+    ``Model.check_state`` accepts such states at once; anything else (a bad state, or one within
+    a factor 2 of the tolerance, where rounding could decide) goes to ``so3.check``, which
+    decides and words the refusal.  So this never refuses what numpy would accept, and accepts
+    only what numpy accepts.
+    """
+    nb, n = y.shape
+    for b in range(nb):
+        for q in range(n):
+            if not np.isfinite(y[b, q]):
+                return False
+        r = y[b]
+        for f in range(frame_offsets.shape[0]):
+            o = frame_offsets[f]
+            d2 = 0.0
+            for i in range(3):
+                for j in range(3):  # (RᵗR − I)_ij
+                    g = r[o + i] * r[o + j] + r[o + 3 + i] * r[o + 3 + j] + r[o + 6 + i] * r[o + 6 + j]
+                    if i == j:
+                        g -= 1.0
+                    d2 += g * g
+            if not math.sqrt(d2) <= 0.5 * tol:
+                return False
+            det = (r[o] * (r[o + 4] * r[o + 8] - r[o + 5] * r[o + 7])
+                   - r[o + 1] * (r[o + 3] * r[o + 8] - r[o + 5] * r[o + 6])
+                   + r[o + 2] * (r[o + 3] * r[o + 7] - r[o + 4] * r[o + 6]))
+            if not det > 0.0:
+                return False
+    return True
+
+
+@_jit
+def _hat_mat(w0, w1, w2, y, off, out):
+    """out[off:off+9] = hat(w) M for the row-major 3×3 block M = y[off:off+9], in the paper's
+    convention hat(w) = [[0, w3, −w2], [−w3, 0, w1], [w2, −w1, 0]] (SPEC §1): the infinitesimal
+    action of w on a frame, d/dτ exp(τ hat w) M at τ = 0.  ``out`` must not be ``y``."""
+    for col in range(3):
+        m0 = y[off + col]
+        m1 = y[off + 3 + col]
+        m2 = y[off + 6 + col]
+        out[off + col] = w2 * m1 - w1 * m2
+        out[off + 3 + col] = -w2 * m0 + w0 * m2
+        out[off + 6 + col] = w1 * m0 - w0 * m1
+
+
+@_jit
+def _hat_vec(w0, w1, w2, y, off, out):
+    """out[off:off+3] = hat(w) v = v × w = −w × v for v = y[off:off+3] (``out`` must not be ``y``)."""
+    v0 = y[off]
+    v1 = y[off + 1]
+    v2 = y[off + 2]
+    out[off] = w2 * v1 - w1 * v2
+    out[off + 1] = -w2 * v0 + w0 * v2
+    out[off + 2] = w1 * v0 - w0 * v1
+
+
+@_jit
+def rigid_rhs(y, params, out):
+    """ẏ of the flat state (``RigidBody.rhs``): the generator ω = L/I acting infinitesimally,
+    Ṙ = hat(ω) R, L̇ = hat(ω) L = −ω × L (``Eq.(rigidrotation)``).  ``out`` must not be ``y``."""
+    rigid_generator(y, params, out)  # ω in out[0:3], overwritten last
+    w0, w1, w2 = out[0], out[1], out[2]
+    _hat_vec(w0, w1, w2, y, 9, out)
+    _hat_mat(w0, w1, w2, y, 0, out)
+
+
+@_jit
+def riemann_rhs(y, params, out):
+    """ẏ of the flat chart state (``RiemannEllipsoid.rhs``, ``Eq.(riemannrotation)``): the
+    generator f = (ω, λ, ȧ, ṗ) acting infinitesimally, Ṙ = hat(ω) R, Ṡ = hat(λ) S, L̇ = −ω × L,
+    Ċ = −λ × C, and (ȧ, ṗ) the translation part.  ``out`` must not be ``y``."""
+    riemann_generator(y, params, out)  # f in out[0:12]; each block is read before it is overwritten
+    w0, w1, w2 = out[0], out[1], out[2]
+    l0, l1, l2 = out[3], out[4], out[5]
+    for q in range(6):
+        out[18 + q] = out[6 + q]  # (ȧ, ṗ) -> y blocks a, p
+    _hat_vec(w0, w1, w2, y, 24, out)
+    _hat_vec(l0, l1, l2, y, 27, out)
+    _hat_mat(l0, l1, l2, y, 9, out)
+    _hat_mat(w0, w1, w2, y, 0, out)
+
+
+@_jit
+def rotvib_rhs(y, params, out):
+    """ẏ of the flat state (``RotationVibration.rhs``): f = (ω, ȧ, ṗ) acting infinitesimally,
+    Ṙ = hat(ω) R, L̇ = −ω × L, and (ȧ, ṗ).  ``out`` must not be ``y``."""
+    rotvib_generator(y, params, out)  # f in out[0:9]
+    w0, w1, w2 = out[0], out[1], out[2]
+    for q in range(6):
+        out[9 + q] = out[3 + q]  # (ȧ, ṗ) -> y blocks a, p (sources 3..8 lie below the targets 9..14)
+    _hat_vec(w0, w1, w2, y, 15, out)
+    _hat_mat(w0, w1, w2, y, 0, out)
+
+
+@_jit
+def rigid_rhs_batch(Y, params, out):
+    """``rigid_rhs`` over the rows of a (batch, 12) array."""
+    for b in range(Y.shape[0]):
+        rigid_rhs(Y[b], params, out[b])
+
+
+@_jit
+def riemann_rhs_batch(Y, params, out):
+    for b in range(Y.shape[0]):
+        riemann_rhs(Y[b], params, out[b])
+
+
+@_jit
+def rotvib_rhs_batch(Y, params, out):
+    for b in range(Y.shape[0]):
+        rotvib_rhs(Y[b], params, out[b])
+
+
+def _with_rhs(kset, rhs, rhs_batch):
+    import dataclasses
+
+    return dataclasses.replace(kset, rhs=rhs, rhs_batch=rhs_batch)
+
+
+RIGID_BODY = _with_rhs(RIGID_BODY, rigid_rhs, rigid_rhs_batch)
+RIEMANN = _with_rhs(RIEMANN, riemann_rhs, riemann_rhs_batch)
+ROTATION_VIBRATION = _with_rhs(ROTATION_VIBRATION, rotvib_rhs, rotvib_rhs_batch)
+
+
+def evaluate_rhs(kern, y):
+    """ẏ = rhs(y) of a state or batch ``(..., n_state)`` with the compiled kernel of ``kern``."""
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    out = np.empty_like(y)
+    if y.ndim == 1:
+        kern.set.rhs(y, kern.params, out)
+    else:
+        kern.set.rhs_batch(y.reshape(-1, y.shape[-1]), kern.params, out.reshape(-1, y.shape[-1]))
+    return out

@@ -226,7 +226,11 @@ class RiemannEllipsoid(VibratingModel):
         )
 
     def rhs(self, t, y):
-        """Flattened chart ODE (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``) for classical methods."""
+        """Flattened chart ODE (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``) for classical methods;
+        evaluated by the compiled kernel ``liegauge.kernels.riemann_rhs`` when the model has kernels."""
+        fast = self._compiled_rhs(y)
+        if fast is not None:
+            return fast
         f = self.generator(y)
         w, l = f[..., 0:3], f[..., 3:6]
         return self.pack(

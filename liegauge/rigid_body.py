@@ -94,7 +94,11 @@ class RigidBody(Model):
 
     # -- vector fields -------------------------------------------------------------------
     def rhs(self, t, y):
-        """Flattened ODE: ``Ṙ = hat(ω) R``, ``L̇ = -ω × L`` (``Eq.(rigidrotation)``)."""
+        """Flattened ODE: ``Ṙ = hat(ω) R``, ``L̇ = -ω × L`` (``Eq.(rigidrotation)``); evaluated
+        by the compiled kernel ``liegauge.kernels.rigid_rhs`` when the model has kernels."""
+        fast = self._compiled_rhs(y)
+        if fast is not None:
+            return fast
         R, L = self.R(y), self.L(y)
         w = L / self.inertia
         dR = SO3.hat(w) @ R

@@ -87,6 +87,11 @@ class RotationVibration(VibratingModel):
         )
 
     def rhs(self, t, y):
+        """Flattened ODE Ṙ = hat(ω) R, ȧ = p/m, ṗ = −∂H/∂a, L̇ = −ω × L; evaluated by the compiled
+        kernel ``liegauge.kernels.rotvib_rhs`` when the model has kernels."""
+        fast = self._compiled_rhs(y)
+        if fast is not None:
+            return fast
         f = self.generator(y)
         w = f[..., 0:3]
         return self.pack(R=SO3.hat(w) @ self.R(y), a=f[..., 3:6], p=f[..., 6:9], L=-np.cross(w, self.L(y)))

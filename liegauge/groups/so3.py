@@ -243,25 +243,30 @@ def identity(batch_shape=()):
     return np.broadcast_to(np.eye(3), tuple(batch_shape) + (3, 3)).copy()
 
 
+_I3 = np.eye(3)
+
+
 def orthogonality_defect(R):
     """``‖RᵗR - I‖_F``: zero on SO(3); the diagnostic of SPEC §7."""
     R = _mat(R)
-    return np.linalg.norm(np.swapaxes(R, -1, -2) @ R - np.eye(3), axis=(-2, -1))
+    G = np.swapaxes(R, -1, -2) @ R
+    G -= _I3
+    return np.sqrt(np.einsum("...ij,...ij->...", G, G))
 
 
 def check(R, name="R", tol=1e-8):
     """Raise ``ValueError`` unless R is finite, of shape (..., 3, 3), orthogonal to ``tol`` and det +1."""
     R = _mat(R, name)
-    if not np.all(np.isfinite(R)):
-        raise ValueError(f"{name} contains NaN or inf; a rotation matrix must be finite")
     d = orthogonality_defect(R)
-    if np.any(d > tol):
+    if not (d <= tol).all():  # also catches NaN/inf, which make d NaN (the message tells them apart)
+        if not np.all(np.isfinite(R)):
+            raise ValueError(f"{name} contains NaN or inf; a rotation matrix must be finite")
         raise ValueError(
             f"{name} is not orthogonal: ‖{name}ᵗ{name} - I‖ = {np.max(d):.3g} > tolerance {tol:g}; "
             "pass a rotation matrix (e.g. liegauge.SO3.exp(w))"
         )
     det = np.linalg.det(R)
-    if np.any(det < 0):
+    if (det < 0).any():
         raise ValueError(f"{name} has determinant {np.min(det):.3g}; a rotation must have det +1, not -1")
     return R
 
