@@ -47,6 +47,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from . import solver as S
+from .splitting import PlanStepper
+
 __all__ = ["CompiledRun", "Grid", "run_splitting", "run_rkmk", "execute", "executor", "plan_arrays", "save_steps",
            "solve_fast_path", "LAUNCHES", "OK", "DIVERGED", "CHART_SINGULAR"]
 
@@ -633,8 +636,6 @@ _PLANS = {}
 
 def _method_arrays(kset, meth, stepper):
     """(walk, mi, mf, mergeable) of a method on a kernel set, or None if it has no compiled path."""
-    from .splitting import PlanStepper
-
     if meth.kind == "rkmk":
         key = (id(kset), id(meth), None)
     elif meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper:
@@ -682,8 +683,6 @@ def solve_fast_path(problem):
     if spec is None:
         return None
     walk, mi, mf, mergeable = spec
-    from . import solver as S
-
     guarded = bool(stepper.chart_guard) and callable(getattr(model, "min_gap", None))
     if guarded and not kset.has_chart_monitor:
         return None  # the model has a chart singularity that these kernels cannot watch
@@ -770,9 +769,4 @@ def _failed_step(S, model, stepper, run, member, Y_good, done, t, hk):
     return status, message
 
 
-try:  # register with solve(); integrators/__init__.py imports this module after the solver
-    from .solver import register_fast_path as _register
-except ImportError:  # pragma: no cover - a solver without fast-path hooks
-    _register = None
-if _register is not None:
-    _register(solve_fast_path)
+S.register_fast_path(solve_fast_path)  # solve() tries this hook before its numpy drivers

@@ -381,43 +381,32 @@ def _check_output_size(grid, n_done, n_out, values_per_save):
 # --------------------------------------------------------------------------------------------
 
 
-def solve(
-    model,
-    y0,
-    t_end,
-    h=None,
-    method="RKMK4",
-    save_every=1,
-    save_at=None,
-    rtol=None,
-    atol=None,
-    t0=0.0,
-    max_steps=10**7,
-    order=None,
-    max_step=None,
-    check_frames=True,
-    project=False,
-):
-    """Integrate ``model`` from ``y0`` at ``t0`` to ``t_end`` with a method of :data:`METHODS`.
+#: set-ups of recent fixed-step solve() calls, by their arguments (all but y0's values): the checks,
+#: the stepper, the grid and the output size are the same for a repeated call, and redoing them
+#: costs more than a short run.  Only for methods whose stepper does not depend on y0 (the
+#: two-part splittings pick their groups at y0; Cartesian steppers convert it); the entry keeps
+#: the model, so its id cannot be reused by another object while the entry lives.
+_SET_UPS: dict = {}
+_SET_UPS_MAX = 64
+_SET_UP_KINDS = ("splitting", "composition", "rkmk")
 
-    Fixed-step methods take ``h``; adaptive ones (RKMK45, DOP853, RK45) take ``rtol`` and
-    ``atol`` (default 1e-6 and 1e-9 if neither is given; ``h``, if given too, is the first trial
-    step).  ``save_every=k`` keeps every k-th step (fixed: grid points k = 0, k, 2k, …, so
-    ``len(t) == n_steps // k + 1``; adaptive: t0, every k-th accepted step and the final time);
-    ``save_at`` keeps exactly the given times (fixed and RKMK45 steps are shortened to land on
-    them; scipy methods use dense output).  ``order`` is the order of the sub-flows for
-    splitting methods (e.g. ``("h1", "h3", "h2")``, Fassò 2003).  ``max_step`` caps the step of
-    an adaptive method (as in ``solve_ivp``; with loose rtol/atol and h = max_step it pins the
-    step, which is how the convergence tests measure an adaptive method's order).  ``y0`` may
-    carry leading batch axes (an ensemble).  ``check_frames=False`` accepts frames R, S that
-    are not orthogonal (to continue a classical method's run, whose frames drift by design).
-    ``project=True`` applies ``model.project(y)`` after every fixed step: the projection method
-    for a model with a holonomic constraint (e.g. the incompressible ellipsoid's a1a2a3 = V0;
-    Hairer–Lubich–Wanner, GNI §IV.4); it runs the numpy path.
 
-    Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
-    underflow, chart singularity) come back as its ``status`` with the states saved so far.
-    """
+def _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
+                check_frames, project):
+    if save_at is not None or h is None or rtol is not None or atol is not None or max_step is not None or project:
+        return None
+    key = (id(model), method if isinstance(method, str) else id(method), t_end, h, save_every, t0, max_steps,
+           order, bool(check_frames), np.shape(y0))
+    try:
+        hash(key)
+    except TypeError:  # e.g. order given as a list
+        return None
+    return key
+
+
+def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
+            check_frames, project):
+    """solve()'s argument checks and set-up: the problem dict its drivers take."""
     meth = get_method(method)
     t0 = _finite_float("t0", t0)
     t_end = _finite_float("t_end", t_end)
@@ -505,7 +494,62 @@ def solve(
         per_save = y0.size + (y0.size // y0.shape[-1] * 18 if getattr(stepper, "representation", "") == "cartesian"
                               else 0)
         _check_output_size(grid, n_done, n_out, per_save)
-        problem.update(grid=grid, n_done=n_done, n_out=n_out)
+        problem.update(grid=grid, n_done=n_done, n_out=n_out, per_save=per_save)
+    return problem
+
+
+def solve(
+    model,
+    y0,
+    t_end,
+    h=None,
+    method="RKMK4",
+    save_every=1,
+    save_at=None,
+    rtol=None,
+    atol=None,
+    t0=0.0,
+    max_steps=10**7,
+    order=None,
+    max_step=None,
+    check_frames=True,
+    project=False,
+):
+    """Integrate ``model`` from ``y0`` at ``t0`` to ``t_end`` with a method of :data:`METHODS`.
+
+    Fixed-step methods take ``h``; adaptive ones (RKMK45, DOP853, RK45) take ``rtol`` and
+    ``atol`` (default 1e-6 and 1e-9 if neither is given; ``h``, if given too, is the first trial
+    step).  ``save_every=k`` keeps every k-th step (fixed: grid points k = 0, k, 2k, …, so
+    ``len(t) == n_steps // k + 1``; adaptive: t0, every k-th accepted step and the final time);
+    ``save_at`` keeps exactly the given times (fixed and RKMK45 steps are shortened to land on
+    them; scipy methods use dense output).  ``order`` is the order of the sub-flows for
+    splitting methods (e.g. ``("h1", "h3", "h2")``, Fassò 2003).  ``max_step`` caps the step of
+    an adaptive method (as in ``solve_ivp``; with loose rtol/atol and h = max_step it pins the
+    step, which is how the convergence tests measure an adaptive method's order).  ``y0`` may
+    carry leading batch axes (an ensemble).  ``check_frames=False`` accepts frames R, S that
+    are not orthogonal (to continue a classical method's run, whose frames drift by design).
+    ``project=True`` applies ``model.project(y)`` after every fixed step: the projection method
+    for a model with a holonomic constraint (e.g. the incompressible ellipsoid's a1a2a3 = V0;
+    Hairer–Lubich–Wanner, GNI §IV.4); it runs the numpy path.
+
+    Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
+    underflow, chart singularity) come back as its ``status`` with the states saved so far.
+    """
+    key = _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
+                      check_frames, project)
+    problem = _SET_UPS.get(key) if key is not None else None
+    if problem is not None and problem["model"] is model:  # the same call as before but for y0's values
+        y0 = model.check_state(y0, "y0") if check_frames else model.check_state(y0, "y0", frames=False)
+        problem = dict(problem, y0=np.array(y0, dtype=float))
+        _check_output_size(problem["grid"], problem["n_done"], problem["n_out"], problem["per_save"])
+    else:
+        problem = _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order,
+                          max_step, check_frames, project)
+        if key is not None and problem["method"].kind in _SET_UP_KINDS:
+            if len(_SET_UPS) >= _SET_UPS_MAX:
+                del _SET_UPS[next(iter(_SET_UPS))]
+            _SET_UPS[key] = problem
+    meth = problem["method"]
     for hook in FAST_PATHS if not project else ():  # the compiled paths know no projection
         sol = hook(problem)
         if sol is not None:

@@ -189,10 +189,15 @@ class Model:
         return self.rhs(t, y)
 
 
+_STATE_TEST = []  # [liegauge.kernels.state_clearly_valid], imported on first use (numba)
+
+
 def _clearly_valid(y, model, frames):
     """The compiled acceptance test of ``check_state`` (frames: also the orthogonality of the frames)."""
-    from .kernels import state_clearly_valid
+    if not _STATE_TEST:
+        from .kernels import state_clearly_valid
 
+        _STATE_TEST.append(state_clearly_valid)
     offs = type(model).__dict__.get("_frame_offsets")
     if offs is None:
         offs = np.array([model.layout[f][0] for f in model.frames], dtype=np.int64)
@@ -200,7 +205,7 @@ def _clearly_valid(y, model, frames):
     y2 = y.reshape(-1, model.n_state) if y.ndim != 2 else y
     if not y2.flags.c_contiguous:
         return False
-    return bool(state_clearly_valid(y2, offs if frames else offs[:0], float(model.orthogonality_tol)))
+    return bool(_STATE_TEST[0](y2, offs if frames else offs[:0], float(model.orthogonality_tol)))
 
 
 def rotate_frame(Q, R):

@@ -28,6 +28,7 @@ steps used here, so the table also gives the cost per unit of simulated time.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
@@ -41,6 +42,7 @@ import liegauge as lg
 from integrators import compiled as C
 from liegauge import SO3
 from liegauge.kernels import kernels_for
+from numba import njit
 
 COMMAND = "python -m validation.benchmarks.run"
 
@@ -148,6 +150,162 @@ def heyoka_riemann_harmonic(model, y0, tol):
     eqs += [(a[q], p[q] / m) for q in range(3)] + [(p[q], -g[q]) for q in range(3)]
     eqs += list(zip(L, _neg_cross(w, L))) + list(zip(Cv, _neg_cross(lam, Cv)))
     return hy.taylor_adaptive(eqs, np.array(y0, dtype=float), tol=tol)
+
+
+# -- minimal fused kernels: the floor a solve() of the same step is compared with (issue 10) -----------
+# Hand-written numba Strang steps, written here from the sub-flows' formulas (SPEC §6) and not
+# from liegauge.kernels: libm sin/cos, no fastmath, one state, no chart guard, no saving.
+@njit(cache=True)
+def _turn(y, off, i, j, c, s):
+    """Rows i, j of the row-major 3×3 block at y[off:off+9] ← exp(θ e_k) applied (c, s = cos θ, sin θ)."""
+    for col in range(3):
+        ri = y[off + 3 * i + col]
+        rj = y[off + 3 * j + col]
+        y[off + 3 * i + col] = c * ri + s * rj
+        y[off + 3 * j + col] = -s * ri + c * rj
+
+
+@njit(cache=True)
+def _turn_vec(y, off, i, j, c, s):
+    vi = y[off + i]
+    vj = y[off + j]
+    y[off + i] = c * vi + s * vj
+    y[off + j] = -s * vi + c * vj
+
+
+@njit(cache=True)
+def _rigid_axis(y, k, tau, inertia):
+    """Exact flow of h_k = L_k²/(2 I_k): (R, L) turn about body axis k by τ L_k/I_k."""
+    i, j = (k + 1) % 3, (k + 2) % 3
+    ang = tau * y[9 + k] / inertia[k]
+    c, s = math.cos(ang), math.sin(ang)
+    _turn(y, 0, i, j, c, s)
+    _turn_vec(y, 9, i, j, c, s)
+
+
+@njit(cache=True)
+def fused_rigid_strang(y0, inertia, h, n):
+    """n Strang steps h1/2 h2/2 h3 h2/2 h1/2, the h1 halves of consecutive steps fused (as solve's
+    executor does without a guard): 4 axis rotations per step."""
+    y = y0.copy()
+    _rigid_axis(y, 0, 0.5 * h, inertia)
+    for step in range(n):
+        _rigid_axis(y, 1, 0.5 * h, inertia)
+        _rigid_axis(y, 2, h, inertia)
+        _rigid_axis(y, 1, 0.5 * h, inertia)
+        _rigid_axis(y, 0, h if step < n - 1 else 0.5 * h, inertia)
+    return y
+
+
+@njit(cache=True)
+def _riem_axis(y, k, tau, m):
+    """Exact flow of h_k at fixed a: (R, L) turn by τ ω_k, (S, C) by τ λ_k, p kicked by −τ ∂h_k/∂a."""
+    i, j = (k + 1) % 3, (k + 2) % 3
+    s = y[18 + i] + y[18 + j]
+    d = y[18 + i] - y[18 + j]
+    Pl = y[24 + k] + y[27 + k]
+    Mn = y[24 + k] - y[27 + k]
+    sig = Mn / (m * d * d)
+    dlt = Pl / (m * s * s)
+    a1 = tau * 0.5 * (sig + dlt)
+    a2 = tau * 0.5 * (sig - dlt)
+    c1, s1 = math.cos(a1), math.sin(a1)
+    c2, s2 = math.cos(a2), math.sin(a2)
+    _turn(y, 0, i, j, c1, s1)
+    _turn_vec(y, 24, i, j, c1, s1)
+    _turn(y, 9, i, j, c2, s2)
+    _turn_vec(y, 27, i, j, c2, s2)
+    tp = -Pl * Pl / (2 * m * (s * s * s))
+    tm = Mn * Mn / (2 * m * (d * d * d))
+    y[21 + i] -= tau * (tp - tm)
+    y[21 + j] -= tau * (tp + tm)
+
+
+@njit(cache=True)
+def _riem_kick(y, tau, k_trap, kappa, gamma):
+    """V = (k/2) Σ a² + κ (a1 a2 a3)^(1−γ) kicks p by −τ ∂V/∂a."""
+    a0, a1, a2 = y[18], y[19], y[20]
+    u = kappa * (a0 * a1 * a2) ** (1.0 - gamma)
+    y[21] -= tau * (k_trap * a0 + (1.0 - gamma) * u / a0)
+    y[22] -= tau * (k_trap * a1 + (1.0 - gamma) * u / a1)
+    y[23] -= tau * (k_trap * a2 + (1.0 - gamma) * u / a2)
+
+
+@njit(cache=True)
+def fused_riemann_strang(y0, m, k_trap, kappa, gamma, h, n):
+    """n Strang steps K/2 V/2 h1/2 h2/2 h3 h2/2 h1/2 V/2 K/2 (no fusing across steps: solve()
+    does not fuse while the chart guard watches every grid point)."""
+    y = y0.copy()
+    for _ in range(n):
+        for q in range(3):
+            y[18 + q] += 0.5 * h * y[21 + q] / m
+        _riem_kick(y, 0.5 * h, k_trap, kappa, gamma)
+        _riem_axis(y, 0, 0.5 * h, m)
+        _riem_axis(y, 1, 0.5 * h, m)
+        _riem_axis(y, 2, h, m)
+        _riem_axis(y, 1, 0.5 * h, m)
+        _riem_axis(y, 0, 0.5 * h, m)
+        _riem_kick(y, 0.5 * h, k_trap, kappa, gamma)
+        for q in range(3):
+            y[18 + q] += 0.5 * h * y[21 + q] / m
+    return y
+
+
+def riemann_polytrope_system(a=(1.4, 1.0, 0.6), k=1.0, gamma=5 / 3):
+    """Riemann ellipsoid in a harmonic trap with polytropic pressure, V = (k/2) Σ a² + κ (a1a2a3)^(1−γ),
+    near a rotating triaxial equilibrium (tests/test_compiled.py: L, C along axis 3 with ∂H/∂a = 0;
+    κ from k a_3² = (γ−1) U), perturbed by a few per cent: all gaps |a_i − a_j| stay > 0.2."""
+    a = np.asarray(a, dtype=float)
+    kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)
+    model = lg.RiemannEllipsoid(potential=lg.potentials.Harmonic(k) + lg.potentials.Polytrope(kappa, gamma))
+    F = model.dV(a)
+    s, d = a[0] + a[1], a[0] - a[1]
+    Pl = np.sqrt(model.m * s**3 * (F[0] + F[1]))
+    Mn = np.sqrt(model.m * d**3 * (F[0] - F[1]))
+    eq = model.pack(R=np.eye(3), S=np.eye(3), a=a, p=np.zeros(3), L=[0, 0, (Pl + Mn) / 2], C=[0, 0, (Pl - Mn) / 2])
+    y0 = model.state(a=a + [0.03, -0.02, 0.01], omega=model.omega(eq) + [0.02, -0.01, 0.03],
+                     lam=model.lam(eq) + [-0.01, 0.02, 0.01], adot=(0.01, 0.02, -0.01))
+    return model, y0, (k, kappa, gamma)
+
+
+def rigid_rhs_numpy(inertia):
+    """A hand-written numpy right-hand side of the rigid body (what a user gives solve_ivp):
+    Ṙ = hat(ω) R, L̇ = −ω × L, paper convention hat(w) = [[0, w3, −w2], [−w3, 0, w1], [w2, −w1, 0]]."""
+    I = np.asarray(inertia, dtype=float)
+
+    def f(t, y):
+        R, L = y[:9].reshape(3, 3), y[9:]
+        w = L / I
+        W = np.array([[0.0, w[2], -w[1]], [-w[2], 0.0, w[0]], [w[1], -w[0], 0.0]])
+        return np.concatenate(((W @ R).ravel(), W @ L))
+
+    return f
+
+
+def riemann_rhs_numpy(m, k_trap):
+    """A hand-written numpy chart right-hand side of the Riemann ellipsoid in V = (k/2) Σ a²
+    (``Eq.(riemannrotation)``): ω, λ from L, C; Ṙ = hat(ω) R, Ṡ = hat(λ) S, ȧ = p/m, ṗ = −∂H/∂a,
+    L̇ = −ω × L, Ċ = −λ × C."""
+
+    def hat(w):
+        return np.array([[0.0, w[2], -w[1]], [-w[2], 0.0, w[0]], [w[1], -w[0], 0.0]])
+
+    def f(t, y):
+        R, S = y[0:9].reshape(3, 3), y[9:18].reshape(3, 3)
+        a, p, L, C = y[18:21], y[21:24], y[24:27], y[27:30]
+        i, j = np.array([1, 2, 0]), np.array([2, 0, 1])
+        s, d = a[i] + a[j], a[i] - a[j]
+        Pl, Mn = L + C, L - C
+        sig, dlt = Mn / (m * d * d), Pl / (m * s * s)
+        w, lam = 0.5 * (sig + dlt), 0.5 * (sig - dlt)
+        tp, tm = -Pl * Pl / (2 * m * s**3), Mn * Mn / (2 * m * d**3)
+        dH = k_trap * a
+        np.add.at(dH, i, tp - tm)
+        np.add.at(dH, j, tp + tm)
+        W, Lm = hat(w), hat(lam)
+        return np.concatenate(((W @ R).ravel(), (Lm @ S).ravel(), p / m, -dH, W @ L, Lm @ C))
+
+    return f
 
 
 # -- measurements -------------------------------------------------------------------------------------
@@ -266,6 +424,7 @@ def build(args):
         Measure("riem_numpy", "Riemann ellipsoid, Strang, numpy sub-flows (1 state)",
                 numpy_walk(riem, yr, h_riem, max(20, int(300 * scale)))),
     ]
+    M += driver_measures(scale, body, yb, riem, yr, h_rigid, via_solve)
     threads = numba.config.NUMBA_NUM_THREADS
     if threads >= 2:
         M += [
@@ -314,7 +473,118 @@ def build(args):
         m.fn()
         checks.append((m.key, getattr(m.fn, "failed", False)))
     jit_s = time.perf_counter() - t0
-    return M, dict(jit_s=jit_s, checks=checks, hey=hey, h_rigid=h_rigid, h_riem=h_riem)
+    driver = driver_checks(body, yb)
+    return M, dict(jit_s=jit_s, checks=checks, hey=hey, h_rigid=h_rigid, h_riem=h_riem, driver=driver)
+
+
+def driver_measures(scale, body, yb, riem, yr, h_rigid, via_solve):
+    """The rows of issue 10 (the solve() driver): per-call overhead, the cost of saving, DOP853
+    against plain solve_ivp, and solve() against minimal fused kernels of the same step."""
+    import scipy.integrate as si
+
+    import integrators as itg
+
+    n_calls = max(20, int(2000 * scale))
+
+    def solve10():
+        def fn():
+            for _ in range(n_calls):
+                sol = itg.solve(body, yb, t_end=10 * h_rigid, h=h_rigid, method="Strang")
+            fn.failed = not sol.success or "fast_path" not in sol.stats
+            return n_calls
+
+        return fn
+
+    n_save = int(1_000_000 * scale)
+
+    def saving(every):
+        def fn():
+            sol = itg.solve(body, yb, t_end=n_save * 1e-3, h=1e-3, method="Strang", save_every=every)
+            fn.failed = not sol.success or len(sol.t) != n_save // every + 1
+            return n_save
+
+        return fn
+
+    T_dop_b, T_dop_r = 200.0 * scale, 20.0 * scale
+    tol = dict(rtol=1e-10, atol=1e-12)
+
+    def dop_solve(model, y, T):
+        def fn():
+            sol = itg.solve(model, y, t_end=T, method="DOP853", save_every=10**9, **tol)
+            fn.failed = not sol.success
+            return sol.stats["steps"]
+
+        return fn
+
+    def dop_ivp(f, y, T):
+        def fn():
+            res = si.solve_ivp(f, (0.0, T), y, method="DOP853", **tol)
+            fn.failed = not res.success
+            return len(res.t) - 1
+
+        return fn
+
+    hp, yhp, (k_trap, kappa, gamma) = riemann_polytrope_system()
+    h_hp, n_fr, n_fb = 0.01, int(200_000 * scale), int(1_000_000 * scale)
+
+    def fused(kernel, *args):
+        def fn():
+            y = kernel(*args)
+            fn.failed = not np.all(np.isfinite(y))
+            return args[-1]
+
+        return fn
+
+    hp_label = "Riemann ellipsoid (harmonic + polytrope), Strang"
+    return [
+        Measure("solve10", "10-step solve(), rigid body, Strang, compiled path (per call)", solve10()),
+        Measure("save_all", f"rigid body Strang through solve(), {n_save:.0e} steps, saving every step",
+                saving(1)),
+        Measure("save_none", "the same, saving only t0 and t_end (save_every = n_steps)", saving(n_save)),
+        Measure("dop_solve_rigid", f"DOP853 through solve(), rigid body, rtol 1e-10, T = {T_dop_b:g}",
+                dop_solve(body, yb, T_dop_b)),
+        Measure("dop_ivp_rigid", "plain scipy solve_ivp(DOP853), hand-written numpy rhs, rigid body",
+                dop_ivp(rigid_rhs_numpy(body.inertia), yb, T_dop_b)),
+        Measure("dop_solve_riem", f"DOP853 through solve(), Riemann (harmonic), rtol 1e-10, T = {T_dop_r:g}",
+                dop_solve(riem, yr, T_dop_r)),
+        Measure("dop_ivp_riem", "plain scipy solve_ivp(DOP853), hand-written numpy rhs, Riemann (harmonic)",
+                dop_ivp(riemann_rhs_numpy(riem.m, riem.potential.k), yr, T_dop_r)),
+        Measure("fused_rigid", "rigid body, minimal fused numba Strang kernel (h1 fused across steps)",
+                fused(fused_rigid_strang, yb, np.asarray(body.inertia, float), h_rigid, n_fb)),
+        Measure("hp_solve", f"{hp_label} through solve() (chart guard on), h = {h_hp:g}",
+                via_solve(hp, yhp, h_hp, n_fr, "Strang")),
+        Measure("fused_hp", f"{hp_label}, minimal fused numba kernel (no guard)",
+                fused(fused_riemann_strang, yhp, hp.m, k_trap, kappa, gamma, h_hp, n_fr)),
+    ]
+
+
+def driver_checks(body, yb):
+    """Untimed measurements of issue 10: peak memory of a fully saved run against what it returns,
+    executor launches per solve(), and the time to the max_steps status of h = 1e-8, t_end = 1e3."""
+    import tracemalloc
+
+    import integrators as itg
+
+    out = {}
+    itg.solve(body, yb, t_end=0.01, h=1e-3, method="Strang")
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    sol = itg.solve(body, yb, t_end=1000.0, h=1e-3, method="Strang")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    out["peak_ratio"] = peak / (sol.states.nbytes + sol.t.nbytes)
+    before = dict(C.LAUNCHES)
+    itg.solve(body, yb, t_end=1.234, h=0.01, method="Strang", save_every=7)
+    single = {k: C.LAUNCHES[k] - before[k] for k in before}
+    before = dict(C.LAUNCHES)
+    itg.solve(body, np.stack([yb, yb, yb]), t_end=1.0, h=0.01, method="RKMK4", save_at=[0.1, 0.33, 0.5, 1.0])
+    batch = {k: C.LAUNCHES[k] - before[k] for k in before}
+    out["launches"] = (single, batch)
+    for every in (1, 10**7):
+        t0 = time.perf_counter()
+        sol = itg.solve(body, yb, t_end=1e3, h=1e-8, method="Strang", save_every=every)
+        out[f"max_steps_{every}"] = (time.perf_counter() - t0, str(sol.status), sol.stats["steps"])
+    return out
 
 
 def paired_ratio(num, den):
@@ -363,6 +633,34 @@ def report(M, info, args):
     row("compiled speed-up over numpy, rigid body Strang", f"{npb.median / rs.median:.0f}×")
     row(npr.label, fmt_ns(npr.median) + "/step")
     row("compiled speed-up over numpy, Riemann Strang", f"{npr.median / rr.median:.0f}×")
+    # issue 10: the solve() driver
+    m = by["solve10"]
+    row(m.label, fmt_ns(m.median) + "/call", "≤ 50 µs", m.median <= 50_000)
+    q = paired_ratio(by["save_all"], by["save_none"])
+    row(f"saving every step / saving none ({fmt_ns(by['save_all'].median)} vs {fmt_ns(by['save_none'].median)} "
+        "per step)", f"{q:.2f}×", "≤ 2×", q <= 2)
+    d = info["driver"]
+    row("peak memory (tracemalloc) / size returned, 10⁶ steps saved", f"{d['peak_ratio']:.2f}×", "≤ 1.5×",
+        d["peak_ratio"] <= 1.5)
+    single, batch = d["launches"]
+    row("executor launches per solve(): 1 trajectory (short last step) / batch of 3 (save_at)",
+        f"{single['serial']} serial + {single['parallel']} parallel / {batch['serial']} serial + "
+        f"{batch['parallel']} parallel", "1 / 1, serial for 1",
+        single == {"serial": 1, "parallel": 0} and batch == {"serial": 0, "parallel": 1})
+    for every in (1, 10**7):
+        dt, st, steps = d[f"max_steps_{every}"]
+        row(f"h = 1e-8, t_end = 1e3 (1e11 steps), max_steps = 1e7, save_every = {every:g}: time to status",
+            f"{dt:.2f} s ({st}, {steps} steps run)", "≤ 1 s", dt <= 1.0)
+    for sysname, key in (("rigid body", "rigid"), ("Riemann (harmonic)", "riem")):
+        a, b = by[f"dop_solve_{key}"], by[f"dop_ivp_{key}"]
+        q = paired_ratio(a, b)
+        row(f"DOP853 through solve() / plain solve_ivp, {sysname} ({fmt_ns(a.median)} vs {fmt_ns(b.median)} "
+            "per accepted step)", f"{q:.2f}×", "≤ 1.5×", q <= 1.5)
+    for name, a, b in (("rigid body Strang", "rigid_solve", "fused_rigid"),
+                       ("Riemann (harmonic + polytrope) Strang", "hp_solve", "fused_hp")):
+        q = paired_ratio(by[a], by[b])
+        row(f"{name}: solve() / minimal fused kernel ({fmt_ns(by[a].median)} vs {fmt_ns(by[b].median)} per step)",
+            f"{q:.2f}×", "≤ 1.3×", q <= 1.3)
     hey = info["hey"]
     if "hy_rigid" in by:
         for key, sys_, strang, h in (("hy_rigid", "rigid", rs, info["h_rigid"]), ("hy_euler", "euler", None, None),
