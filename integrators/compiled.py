@@ -173,17 +173,21 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
     # the caller turns merging off while it watches.
     pending = 0.0
     g = g_from
+    nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
     while g < g_to:
-        n_s = st_n[s]
-        hk = st_h[s] if k < n_s - 1 else st_hl[s]
+        k_last = st_n[s] - 1
+        hk = st_h[s] if k < k_last else st_hl[s]
         if guard[0] > 0.0:
             st, prev = _chart_check(y, params, hk, prev, guard, ginfo, b)
             if st != 0:
                 return g + 1, st, isave, prev
         g += 1
-        end = k == n_s - 1
-        save = write and ((save_every > 0 and g % save_every == 0) or (end and st_save[s] != 0)
-                          or (save_last and g == g_to))
+        end = k == k_last
+        save = write and (g == nxt or (end and st_save[s] != 0) or (save_last and g == g_to))
+        if g == nxt:
+            nxt += save_every
+        # the next step has this h unless this one is the second-to-last or last of its stretch
+        same_next = k + 1 < k_last
         if end:
             s += 1
             k = 0
@@ -194,7 +198,7 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
         for e in range(1, m - 1):
             _SUBFLOW(mi[e], y, mf[e] * hk, params)
         if m > 1:
-            if merge and not save and g < g_to and _step_size(st_n, st_h, st_hl, s, k) == hk:
+            if merge and not save and g < g_to and (same_next or _step_size(st_n, st_h, st_hl, s, k) == hk):
                 pending = c_last
             else:
                 _SUBFLOW(p_last, y, c_last * hk, params)
@@ -221,17 +225,19 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
     gg = np.empty(_DIM)  # rows of K are filled by copy: a view K[i] per stage costs refcounting
     s, k = _locate(st_n, g_from)
     g = g_from
+    nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
     while g < g_to:
-        n_s = st_n[s]
-        h = st_h[s] if k < n_s - 1 else st_hl[s]
+        k_last = st_n[s] - 1
+        h = st_h[s] if k < k_last else st_hl[s]
         if guard[0] > 0.0:
             st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
             if st != 0:
                 return g + 1, st, isave, prev
         g += 1
-        end = k == n_s - 1
-        save = write and ((save_every > 0 and g % save_every == 0) or (end and st_save[s] != 0)
-                          or (save_last and g == g_to))
+        end = k == k_last
+        save = write and (g == nxt or (end and st_save[s] != 0) or (save_last and g == g_to))
+        if g == nxt:
+            nxt += save_every
         if end:
             s += 1
             k = 0

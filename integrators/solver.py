@@ -534,6 +534,13 @@ def solve(
 
     Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
     underflow, chart singularity) come back as its ``status`` with the states saved so far.
+
+    Fixed steps: the grid is never materialised (:class:`FixedGrid`), so memory is O(saved
+    states).  A grid longer than ``max_steps`` steps runs ``max_steps`` steps and returns
+    ``status='max_steps'`` with what it saved (the adaptive methods' meaning of the budget; the
+    step count is known up front, and nothing of the grid's size is allocated).  The output is
+    sized before the run: more than ``MAX_OUTPUT_FRACTION`` of the memory available raises
+    ``ValueError`` naming ``save_every``/``save_at``/``h``.
     """
     key = _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
                       check_frames, project)
