@@ -204,7 +204,7 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
                 _SUBFLOW(p_last, y, c_last * hk, params)
         if not _finite(y):
             return g, 1, isave, prev
-        if save:
+        if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
             for q in range(n):
                 out[isave, b, q] = y[q]
             isave += 1
@@ -268,7 +268,7 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
         _EXP_ACT(u, y, y)
         if not _finite(y):
             return g, 1, isave, prev
-        if save:
+        if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
             for q in range(n):
                 out[isave, b, q] = y[q]
             isave += 1

@@ -7,6 +7,15 @@ Targets (issue 3, "Compiled, batched, measured"): rigid-body Strang ≤ 150 ns/s
 ellipsoid Strang with the harmonic potential ≤ 500 ns/step; RKMK4 ≤ 3× its Strang; an ensemble
 of 10⁴ runs on 2 threads ≥ 1.7× the throughput of 1 thread.
 
+Targets (issue 10, the solve() driver): a 10-step solve() ≤ 50 µs (rigid body, Strang, compiled
+path); saving every step of 10⁶ ≤ 2× saving none, with peak memory (tracemalloc) ≤ 1.5× what is
+returned; one executor launch per solve(), serial for one trajectory; h = 1e-8, t_end = 1e3
+returns status max_steps within a second (solve() runs max_steps = 10⁷ steps, so this is 10⁷
+times the per-step cost, plus the saves); DOP853 through solve() ≤ 1.5× plain solve_ivp on a
+hand-written numpy rhs, per accepted step; Strang through solve() ≤ 1.3× a minimal fused numba
+kernel of the same step (rigid body; Riemann ellipsoid with harmonic + polytrope potential).
+The untimed rows (peak memory, launches, the max_steps run) are measured once, after warm-up.
+
 The machine is shared and noisy, so every measurement is repeated, the repetitions of all
 measurements are interleaved (round-robin, so a burst of load hits all of them alike), and the
 table reports medians; ratios are medians of the per-repetition ratios of measurements taken
