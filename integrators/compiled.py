@@ -175,39 +175,43 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
     while g < g_to:
+        # one stretch: its numbers in locals, so the step loop reads nothing from the grid arrays
+        # (stores into y could alias them, and would force reloads on every step)
         k_last = st_n[s] - 1
-        hk = st_h[s] if k < k_last else st_hl[s]
-        if guard[0] > 0.0:
-            st, prev = _chart_check(y, params, hk, prev, guard, ginfo, b)
-            if st != 0:
-                return g + 1, st, isave, prev
-        g += 1
-        end = k == k_last
-        save = write and (g == nxt or (end and st_save[s] != 0) or (save_last and g == g_to))
-        if g == nxt:
-            nxt += save_every
-        # the next step has this h unless this one is the second-to-last or last of its stretch
-        same_next = k + 1 < k_last
-        if end:
-            s += 1
-            k = 0
-        else:
-            k += 1
-        _SUBFLOW(p_first, y, (c_first + pending) * hk, params)
-        pending = 0.0
-        for e in range(1, m - 1):
-            _SUBFLOW(mi[e], y, mf[e] * hk, params)
-        if m > 1:
-            if merge and not save and g < g_to and (same_next or _step_size(st_n, st_h, st_hl, s, k) == hk):
-                pending = c_last
-            else:
-                _SUBFLOW(p_last, y, c_last * hk, params)
-        if not _finite(y):
-            return g, 1, isave, prev
-        if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
-            for q in range(n):
-                out[isave, b, q] = y[q]
-            isave += 1
+        h_s = st_h[s]
+        h_l = st_hl[s]
+        keep_end = write and st_save[s] != 0
+        h_after = _step_size(st_n, st_h, st_hl, s + 1, 0)  # first step of the next stretch
+        stop = min(k_last + 1, k + (g_to - g))
+        for kk in range(k, stop):
+            hk = h_s if kk < k_last else h_l
+            if guard[0] > 0.0:
+                st, prev = _chart_check(y, params, hk, prev, guard, ginfo, b)
+                if st != 0:
+                    return g + 1, st, isave, prev
+            g += 1
+            save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
+            if g == nxt:
+                nxt += save_every
+            _SUBFLOW(p_first, y, (c_first + pending) * hk, params)
+            pending = 0.0
+            for e in range(1, m - 1):
+                _SUBFLOW(mi[e], y, mf[e] * hk, params)
+            if m > 1:
+                # the next step has this h unless this one is the second-to-last or last of its stretch
+                h_next = h_s if kk + 1 < k_last else (h_l if kk + 1 == k_last else h_after)
+                if merge and not save and g < g_to and h_next == hk:
+                    pending = c_last
+                else:
+                    _SUBFLOW(p_last, y, c_last * hk, params)
+            if not _finite(y):
+                return g, 1, isave, prev
+            if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
+                for q in range(n):
+                    out[isave, b, q] = y[q]
+                isave += 1
+        s += 1
+        k = 0
     return -1, 0, isave, prev
 
 
@@ -227,51 +231,52 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
     while g < g_to:
-        k_last = st_n[s] - 1
-        h = st_h[s] if k < k_last else st_hl[s]
-        if guard[0] > 0.0:
-            st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
-            if st != 0:
-                return g + 1, st, isave, prev
-        g += 1
-        end = k == k_last
-        save = write and (g == nxt or (end and st_save[s] != 0) or (save_last and g == g_to))
-        if g == nxt:
-            nxt += save_every
-        if end:
-            s += 1
-            k = 0
-        else:
-            k += 1
-        # RKMK (Munthe-Kaas 1998): u_i = h Σ_j a_ij k_j, k_i = dexpinv_{u_i} f(exp(u_i)·y),
-        # y ← exp(h Σ_j b_j k_j)·y.  Stage 0 of an explicit tableau has u_0 = 0, where
-        # exp(0)·y = y and dexpinv_0 = id.
-        _GENERATOR(y, params, f)
-        for q in range(_DIM):
-            K[0, q] = f[q]
-        for i in range(1, ns):
+        k_last = st_n[s] - 1  # one stretch, its numbers in locals (see the splitting walk)
+        h_s = st_h[s]
+        h_l = st_hl[s]
+        keep_end = write and st_save[s] != 0
+        stop = min(k_last + 1, k + (g_to - g))
+        for kk in range(k, stop):
+            h = h_s if kk < k_last else h_l
+            if guard[0] > 0.0:
+                st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
+                if st != 0:
+                    return g + 1, st, isave, prev
+            g += 1
+            save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
+            if g == nxt:
+                nxt += save_every
+            # RKMK (Munthe-Kaas 1998): u_i = h Σ_j a_ij k_j, k_i = dexpinv_{u_i} f(exp(u_i)·y),
+            # y ← exp(h Σ_j b_j k_j)·y.  Stage 0 of an explicit tableau has u_0 = 0, where
+            # exp(0)·y = y and dexpinv_0 = id.
+            _GENERATOR(y, params, f)
+            for q in range(_DIM):
+                K[0, q] = f[q]
+            for i in range(1, ns):
+                for q in range(_DIM):
+                    acc = 0.0
+                    for j in range(i):
+                        acc += mf[i * ns + j] * K[j, q]
+                    u[q] = h * acc
+                _STAGE_ACT(u, y, yi)  # exp(u_i)·y on the blocks f reads: the frames are not needed
+                _GENERATOR(yi, params, f)
+                _DEXPINV(u, f, order, gg)
+                for q in range(_DIM):
+                    K[i, q] = gg[q]
             for q in range(_DIM):
                 acc = 0.0
-                for j in range(i):
-                    acc += mf[i * ns + j] * K[j, q]
+                for j in range(ns):
+                    acc += mf[ns * ns + j] * K[j, q]
                 u[q] = h * acc
-            _STAGE_ACT(u, y, yi)  # exp(u_i)·y on the blocks f reads: the frames are not needed
-            _GENERATOR(yi, params, f)
-            _DEXPINV(u, f, order, gg)
-            for q in range(_DIM):
-                K[i, q] = gg[q]
-        for q in range(_DIM):
-            acc = 0.0
-            for j in range(ns):
-                acc += mf[ns * ns + j] * K[j, q]
-            u[q] = h * acc
-        _EXP_ACT(u, y, y)
-        if not _finite(y):
-            return g, 1, isave, prev
-        if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
-            for q in range(n):
-                out[isave, b, q] = y[q]
-            isave += 1
+            _EXP_ACT(u, y, y)
+            if not _finite(y):
+                return g, 1, isave, prev
+            if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
+                for q in range(n):
+                    out[isave, b, q] = y[q]
+                isave += 1
+        s += 1
+        k = 0
     return -1, 0, isave, prev
 
 
