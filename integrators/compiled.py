@@ -689,14 +689,22 @@ def solve_fast_path(problem):
     kern = getattr(model, "kernels", None)
     if kern is None:
         return None
-    kset = kern.set
-    spec = _method_arrays(kset, meth, stepper)
+    # what this problem runs, kept in the set-up's memo (solve() caches set-ups of repeated calls)
+    memo = problem.get("memo")
+    hit = memo.get("compiled") if memo is not None else None
+    if hit is None or hit[0] is not kern:
+        spec = _method_arrays(kern.set, meth, stepper)
+        guarded = bool(stepper.chart_guard) and callable(getattr(model, "min_gap", None))
+        if guarded and not kern.set.has_chart_monitor:
+            spec = None  # the model has a chart singularity that these kernels cannot watch
+        hit = (kern, spec, guarded)
+        if memo is not None:
+            memo["compiled"] = hit
+    _, spec, guarded = hit
     if spec is None:
         return None
+    kset = kern.set
     walk, mi, mf, mergeable = spec
-    guarded = bool(stepper.chart_guard) and callable(getattr(model, "min_gap", None))
-    if guarded and not kset.has_chart_monitor:
-        return None  # the model has a chart singularity that these kernels cannot watch
     guard = (np.array([1.0, S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP]) if guarded
              else _NO_GUARD)
 

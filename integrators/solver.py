@@ -495,6 +495,7 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
                               else 0)
         _check_output_size(grid, n_done, n_out, per_save)
         problem.update(grid=grid, n_done=n_done, n_out=n_out, per_save=per_save)
+    problem["memo"] = {}  # for the drivers: what they derive from the set-up (shared by cached calls)
     return problem
 
 
