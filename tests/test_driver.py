@@ -261,3 +261,29 @@ def test_dop853_uses_the_rhs_kernel_and_agrees_with_numpy(monkeypatch):
     assert sol.success and ref.success
     assert abs(sol.stats["steps"] - ref.stats["steps"]) <= 1
     np.testing.assert_allclose(sol.y_final, ref.y_final, rtol=0, atol=1e-12 * np.max(np.abs(ref.y_final)))
+
+
+# -- repeated calls (solve() caches the set-up of a call by its arguments) ------------------------
+def test_repeated_calls_check_and_use_their_own_y0(monkeypatch):
+    """A repeated call reuses the set-up but not y0: a second initial state gives its own
+    trajectory (equal to the numpy path's to test_compiled's RUN_RTOL = 2e-12), and an invalid
+    one is still refused.  A model whose kernels went away takes the numpy path."""
+    body, y0 = _body()
+    y1 = body.state(L=(0.2, 0.9, -0.3), R=SO3.exp([-1.0, 0.4, 0.1]))
+    kwargs = dict(t_end=0.5, h=0.01, method="Strang", save_every=10)
+    a = itg.solve(body, y0, **kwargs)
+    b = itg.solve(body, y1, **kwargs)
+    assert "fast_path" in a.stats and "fast_path" in b.stats
+    np.testing.assert_array_equal(b.states[0], y1)
+    with monkeypatch.context() as mp:
+        mp.setattr(solver, "FAST_PATHS", [])
+        ref = itg.solve(body, y1, **kwargs)
+    assert np.max(np.abs(b.states - ref.states)) <= 2e-12 * max(1.0, np.max(np.abs(ref.states)))
+    bad = y1.copy()
+    bad[0] += 1e-3  # R no longer orthogonal
+    with pytest.raises(ValueError, match="not orthogonal"):
+        itg.solve(body, bad, **kwargs)
+    monkeypatch.setitem(body.__dict__, "_kernels_cache", (None,))  # no kernels any more
+    c = itg.solve(body, y1, **kwargs)
+    assert "fast_path" not in c.stats
+    np.testing.assert_array_equal(c.states, ref.states)
