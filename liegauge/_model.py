@@ -123,6 +123,8 @@ class Model:
                 f"{name} must have shape (..., {self.n_state}) for {type(self).__name__} "
                 f"(layout {list(self.layout)}); got shape {y.shape}"
             )
+        if self.frames and _clearly_valid(y, self, frames):
+            return y  # the compiled test (liegauge.kernels.state_clearly_valid) accepts only what follows accepts
         if not np.all(np.isfinite(y)):
             raise ValueError(f"{name} contains NaN or inf")
         if frames:
@@ -145,8 +147,7 @@ class Model:
         subclass that overrides the physics, or a potential with no compiled kernel (a pure-Python
         ``Custom``); ``integrators.solve`` then takes the generic numpy path, and a one-line
         ``SlowPathWarning`` says why."""
-        ks = type(self)._kernel_set
-        if ks is None:
+        if type(self)._kernel_set is None:
             return None
         why = self.slow_path_reason()
         if why is not None:
@@ -154,13 +155,27 @@ class Model:
                 self.__dict__["_slow_path_warned"] = True
                 _kern.slow_path(f"{type(self).__name__} model", why)
             return None
-        return _kern.Kernels(self._kernel_set_of_instance(), self._kernel_params())
+        # on the path of every solve() call: the Kernels object is kept while the parameter vector
+        # (itself cached by the model, rebuilt when an attribute it depends on changes) is the same
+        params, kset = self._kernel_params(), self._kernel_set_of_instance()
+        cached = self.__dict__.get("_kernels_cache")
+        if cached is None or cached[0] is not params or cached[1] is not kset:
+            cached = self.__dict__["_kernels_cache"] = (params, kset, _kern.Kernels(kset, params))
+        return cached[2]
 
     def _kernel_set_of_instance(self):
         return type(self)._kernel_set
 
     def slow_path_reason(self):
         """Why this model has no compiled kernels (a sentence), or None if it has them."""
+        cls = type(self)
+        cached = cls.__dict__.get("_class_slow_path")  # a class's overrides do not change: once per class
+        if cached is None or cached[0] is not cls:
+            cached = (cls, self._class_slow_path_reason())
+            cls._class_slow_path = cached
+        return cached[1]
+
+    def _class_slow_path_reason(self):
         cls = type(self)
         if cls._kernel_set is None:
             return f"{cls.__name__} has no compiled kernels"
@@ -172,6 +187,15 @@ class Model:
 
     def _kernel_params(self):  # pragma: no cover - abstract: classes with a _kernel_set define it
         raise NotImplementedError
+
+    def _compiled_rhs(self, y):
+        """ẏ from the compiled rhs kernel (``liegauge.kernels``: the generator kernel acting
+        infinitesimally), or None when the model has none or ``y`` is not a state of it (the
+        numpy formula then runs, or words the shape error)."""
+        kern = self.kernels
+        if kern is None or kern.set.rhs is None or np.shape(y)[-1:] != (self.n_state,):
+            return None
+        return _kern.evaluate_rhs(kern, y)
 
     def orthogonality_defect(self, y):
         """max over the frames of ‖RᵗR - I‖_F (SPEC §7)."""
@@ -185,6 +209,18 @@ class Model:
     def flat_rhs(self, t, y):
         """``rhs`` for ``scipy.integrate.solve_ivp`` (1-D state)."""
         return self.rhs(t, y)
+
+
+def _clearly_valid(y, model, frames):
+    """The compiled acceptance test of ``check_state`` (frames: also the orthogonality of the frames)."""
+    offs = type(model).__dict__.get("_frame_offsets")
+    if offs is None:
+        offs = np.array([model.layout[f][0] for f in model.frames], dtype=np.int64)
+        type(model)._frame_offsets = offs
+    y2 = y.reshape(-1, model.n_state) if y.ndim != 2 else y
+    if not y2.flags.c_contiguous:
+        return False
+    return bool(_kern.state_clearly_valid(y2, offs if frames else offs[:0], float(model.orthogonality_tol)))
 
 
 def rotate_frame(Q, R):
@@ -242,9 +278,13 @@ class VibratingModel(Model):
                 why = f"its potential {self.potential!r} has no compiled kernel ({pot})"
         return why
 
-    def _kernel_params(self):
+    def _potential_params(self):
         """(m, encoded potential terms...) (``liegauge.kernels``)."""
         return np.concatenate([[self.m], self.potential.kernel_terms(self.mass, self.radius)]).astype(np.float64)
+
+    def _kernel_params(self):
+        """The parameter vector of the compiled path (cached: see ``_face``)."""
+        return self._face()[2]
 
     # -- the numpy faces of the kernels (energy, generator, sub-flows) ----------------------
     # The kinetic and gauge parts are always the compiled kernels.  The potential is the kernel's
@@ -266,7 +306,7 @@ class VibratingModel(Model):
                 if kset.name not in per_pot:
                     per_pot[kset.name] = _kern.with_user_terms(kset, users)
                 kset = per_pot[kset.name]
-            cached = (key, python, free, free if python else self._kernel_params(), kset)
+            cached = (key, python, free, free if python else self._potential_params(), kset)
             self.__dict__["_face_cache"] = cached
         return cached[1:]
 

@@ -665,3 +665,22 @@ def test_custom_gradient_is_checked_against_finite_differences():
                  numba.njit(lambda a1, a2, a3: (2 * a1, 2 * a2, 2 * a3)))
     with pytest.raises(ValueError, match="both as numba functions"):
         P.Custom(numba.njit(lambda a1, a2, a3: a1), lambda a: a)
+
+
+def test_numba_custom_potential_is_in_the_compiled_rhs_too():
+    """The rhs kernel (classical methods, DOP853) calls the generator: with a numba Custom term it
+    must be the recompiled one.  Compared with the built-in potential it restates (round-off)."""
+    import numba
+
+    @numba.njit
+    def value(a1, a2, a3):
+        return 0.65 * (a1 * a1 + a2 * a2 + a3 * a3)
+
+    @numba.njit
+    def grad(a1, a2, a3):
+        return 1.3 * a1, 1.3 * a2, 1.3 * a3
+
+    user = lg.RiemannEllipsoid(potential=P.Custom(value, grad) + P.Polytrope(0.5, 5 / 3))
+    builtin = lg.RiemannEllipsoid(potential=P.Harmonic(1.3) + P.Polytrope(0.5, 5 / 3))
+    y0 = user.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
+    assert_close(user.rhs(0.0, y0), builtin.rhs(0.0, y0), KERNEL_RTOL, "rhs")
