@@ -283,7 +283,7 @@ def test_repeated_calls_check_and_use_their_own_y0(monkeypatch):
     bad[0] += 1e-3  # R no longer orthogonal
     with pytest.raises(ValueError, match="not orthogonal"):
         itg.solve(body, bad, **kwargs)
-    monkeypatch.setitem(body.__dict__, "_kernels_cache", (None,))  # no kernels any more
+    monkeypatch.setattr(type(body), "kernels", property(lambda self: None))  # no kernels any more
     c = itg.solve(body, y1, **kwargs)
     assert "fast_path" not in c.stats
     np.testing.assert_array_equal(c.states, ref.states)
