@@ -48,6 +48,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import solver as S
+from .cartesian import CartesianPlanStepper
 from .splitting import PlanStepper
 
 __all__ = ["CompiledRun", "Grid", "run_splitting", "run_rkmk", "execute", "executor", "plan_arrays", "save_steps",
@@ -102,6 +103,7 @@ def plan_arrays(kern, plan):
 # ends a stretch with st_save set, or (save_last) when it is the last step of the run.
 _SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = None  # bound per kernel set by _specialise
 _DIM = 0
+_RHS = None  # the flat rhs kernel, bound for the classical RK walk
 _chart_check = None  # the compiled _chart_check_template of the kernel set, bound likewise
 _WALK = None  # the compiled walk (splitting or RKMK) of the kernel set, bound into _drive
 
@@ -280,6 +282,129 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
     return -1, 0, isave, prev
 
 
+def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
+                           save_last, write, merge, guard, out, isave, prev, ginfo, b):
+    """Exponential-product Lie-group methods (Crouch–Grossman, J. Nonlinear Sci. 3 (1993);
+    commutator-free CF4, Celledoni–Marthinsen–Owren, FGCS 19 (2003)): stage i applies its
+    exponentials exp(h Σ_j e_j F_j), in order, to y_n and evaluates F_i = f(Y_i); the update applies
+    its exponentials to y_n.  mi = (s, number of exponentials of stage 0 … s−1, of the update),
+    mf = their coefficient rows (length s each) in that order.  Same contract as the splitting walk."""
+    ns = mi[0]
+    n = y.shape[0]
+    yi = np.empty(n)
+    F = np.empty((ns, _DIM))
+    u = np.empty(_DIM)
+    f = np.empty(_DIM)
+    s, k = _locate(st_n, g_from)
+    g = g_from
+    nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1
+    while g < g_to:
+        k_last = st_n[s] - 1
+        h_s = st_h[s]
+        h_l = st_hl[s]
+        keep_end = write and st_save[s] != 0
+        stop = min(k_last + 1, k + (g_to - g))
+        for kk in range(k, stop):
+            h = h_s if kk < k_last else h_l
+            if guard[0] > 0.0:
+                st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
+                if st != 0:
+                    return g + 1, st, isave, prev
+            g += 1
+            save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
+            if g == nxt:
+                nxt += save_every
+            row = 0
+            for i in range(ns):
+                ne = mi[1 + i]
+                if ne == 0:
+                    _GENERATOR(y, params, f)
+                else:
+                    for q in range(n):
+                        yi[q] = y[q]
+                    for e in range(ne):
+                        for q in range(_DIM):
+                            acc = 0.0
+                            for j in range(i):
+                                acc += mf[(row + e) * ns + j] * F[j, q]
+                            u[q] = h * acc
+                        _STAGE_ACT(u, yi, yi)  # the stage states need only the blocks f reads
+                    row += ne
+                    _GENERATOR(yi, params, f)
+                for q in range(_DIM):
+                    F[i, q] = f[q]
+            for e in range(mi[1 + ns]):
+                for q in range(_DIM):
+                    acc = 0.0
+                    for j in range(ns):
+                        acc += mf[(row + e) * ns + j] * F[j, q]
+                    u[q] = h * acc
+                _EXP_ACT(u, y, y)
+            if not _finite(y):
+                return g, 1, isave, prev
+            if save and isave < out.shape[0]:
+                for q in range(n):
+                    out[isave, b, q] = y[q]
+                isave += 1
+        s += 1
+        k = 0
+    return -1, 0, isave, prev
+
+
+def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
+                      save_last, write, merge, guard, out, isave, prev, ginfo, b):
+    """Classical explicit Runge–Kutta on the flat ODE ẏ = rhs(y) (the baseline; R and S as
+    9-vectors, so they leave SO(3) by O(h^p) per step): mi = (s,), mf = (a row-major s×s, b).
+    Same contract as the splitting walk."""
+    ns = mi[0]
+    n = y.shape[0]
+    yi = np.empty(n)
+    Kr = np.empty((ns, n))
+    f = np.empty(n)
+    s, k = _locate(st_n, g_from)
+    g = g_from
+    nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1
+    while g < g_to:
+        k_last = st_n[s] - 1
+        h_s = st_h[s]
+        h_l = st_hl[s]
+        keep_end = write and st_save[s] != 0
+        stop = min(k_last + 1, k + (g_to - g))
+        for kk in range(k, stop):
+            h = h_s if kk < k_last else h_l
+            if guard[0] > 0.0:
+                st, prev = _chart_check(y, params, h, prev, guard, ginfo, b)
+                if st != 0:
+                    return g + 1, st, isave, prev
+            g += 1
+            save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
+            if g == nxt:
+                nxt += save_every
+            for i in range(ns):
+                for q in range(n):
+                    acc = 0.0
+                    for j in range(i):
+                        acc += mf[i * ns + j] * Kr[j, q]
+                    yi[q] = y[q] + h * acc
+                _RHS(yi, params, f)
+                for q in range(n):
+                    Kr[i, q] = f[q]
+            for q in range(n):
+                acc = 0.0
+                for j in range(ns):
+                    acc += mf[ns * ns + j] * Kr[j, q]
+                y[q] += h * acc
+            if not _finite(y):
+                return g, 1, isave, prev
+            if save and isave < out.shape[0]:
+                for q in range(n):
+                    out[isave, b, q] = y[q]
+                isave += 1
+        s += 1
+        k = 0
+    return -1, 0, isave, prev
+
+
 def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, save_every, save0, save_last,
                     merge, guard, fixup, out, fail, code, last, gprev, ginfo):
     """Run ``n_limit`` grid steps for every member of the batch ``y0`` (nb, n), saving into the
@@ -373,7 +498,8 @@ def _fingerprint(kern):
     return h.hexdigest()[:12]
 
 
-_WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template}
+_WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
+          "expprod": _walk_expprod_template, "rk": _walk_rk_template}
 
 
 def _specialise(template, kern, parallel=False, walk=None):
@@ -387,6 +513,8 @@ def _specialise(template, kern, parallel=False, walk=None):
     binds = dict(_SUBFLOW=kern.subflow, _GENERATOR=kern.generator, _EXP_ACT=kern.exp_act,
                  _STAGE_ACT=kern.stage_act or kern.exp_act, _DEXPINV=kern.dexpinv, _MONITOR=kern.chart_monitor,
                  _DIM=int(kern.dim))
+    if getattr(kern, "rhs", None) is not None:
+        binds["_RHS"] = kern.rhs
     if template is not _chart_check_template:
         binds["_chart_check"] = _specialise(_chart_check_template, kern)
     if walk is not None:
@@ -647,19 +775,31 @@ _PLANS = {}
 
 def _method_arrays(kset, meth, stepper):
     """(walk, mi, mf, mergeable) of a method on a kernel set, or None if it has no compiled path."""
-    if meth.kind == "rkmk":
+    if meth.kind in ("rkmk", "cg", "cf") or (meth.kind == "classical" and kset.rhs is not None):
         key = (id(kset), id(meth), None)
-    elif meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper:
+    elif (meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper) or (
+            meth.kind == "cartesian-splitting" and type(stepper) is CartesianPlanStepper):
         key = (id(kset), id(meth), stepper.plan)
     else:
         return None
     got = _PLANS.get(key)
     if got is not None and got[0] is kset and got[1] is meth:
         return got[2]
-    if key[2] is None:
+    if meth.kind == "rkmk":
         tab = meth.tableau
         mi, mf = _check_tableau(tab.A, tab.b_array, tab.c_array, int(meth.dexpinv_order))
         spec = ("rkmk", mi, mf, False)
+    elif meth.kind == "classical":  # on the flat rhs kernel: mi = (s,), mf = (a row-major, b)
+        tab = meth.tableau
+        mi = np.array([tab.stages], dtype=np.int64)
+        mf = np.concatenate([np.asarray(tab.A, float).ravel(), np.asarray(tab.b_array, float)])
+        spec = ("rk", mi, mf, False)
+    elif meth.kind in ("cg", "cf"):  # exponential products: mi = (s, #exps per stage, #update exps)
+        s_ = meth.stages
+        rows = [e for st in meth.stage_exps for e in st] + list(meth.update_exps)
+        mi = np.array([s_] + [len(st) for st in meth.stage_exps] + [len(meth.update_exps)], dtype=np.int64)
+        mf = np.array(rows, dtype=np.float64).ravel() if rows else np.zeros(0)
+        spec = ("expprod", mi, mf, False)
     else:
         parts, coeffs = plan_arrays(kset, stepper.plan)
         spec = ("splitting", parts, coeffs, bool(parts.size > 1 and parts[0] == parts[-1]))
@@ -684,9 +824,13 @@ def solve_fast_path(problem):
     judged as the numpy driver judges it (:func:`_failed_step`).
     """
     meth, model, stepper = problem["method"], problem["model"], problem["stepper"]
-    if meth.adaptive or problem["h"] is None:
+    if meth.adaptive:
+        return _adaptive_fast_path(problem) if meth.kind == "rkmk" else None
+    if problem["h"] is None:
         return None
-    kern = getattr(model, "kernels", None)
+    # the Störmer–Verlet family walks the Cartesian form's drift/kick kernels on (ξ, ξ̇)
+    cartesian = meth.kind == "cartesian-splitting"
+    kern = getattr(model, "cartesian_kernels" if cartesian else "kernels", None)
     if kern is None:
         return None
     # what this problem runs, kept in the set-up's memo (solve() caches set-ups of repeated calls)
@@ -710,9 +854,9 @@ def solve_fast_path(problem):
 
     start = time.perf_counter()
     grid, n_done, n_out = problem["grid"], problem["n_done"], problem["n_out"]
-    y0 = problem["y0"]
+    y0 = stepper.initial(problem["y0"]) if cartesian else problem["y0"]
     batch, n_state = y0.shape[:-1], y0.shape[-1]
-    Y = y0.reshape(-1, n_state)
+    Y = np.ascontiguousarray(y0.reshape(-1, n_state))
     every = grid.save_every if grid.save_at is None else 0
     out, fail, code, last, _gp, ginfo, jf = execute(
         kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, False,
@@ -746,6 +890,59 @@ def solve_fast_path(problem):
                     Y_end.reshape(batch + (n_state,)))
     sol.stats["wall_time"] = time.perf_counter() - start
     sol.stats["fast_path"] = f"numba ({kset.name} kernels)"
+    return sol
+
+
+def _adaptive_fast_path(problem):
+    """``integrators.solve`` for RKMK45 on a model with kernels: ``compiled_adaptive`` runs
+    ``solver._run_adaptive_loop``'s algorithm (same controller, saves, ``max_steps``, chart limit)
+    compiled; this turns its exit into the same statuses and messages."""
+    from .compiled_adaptive import CHART, DONE, MAX_STEPS, UNDERFLOW, run_adaptive_rkmk
+
+    meth, model, stepper = problem["method"], problem["model"], problem["stepper"]
+    kern = getattr(model, "kernels", None)
+    has_gap = callable(getattr(model, "min_gap", None))
+    if kern is None or (has_gap and not kern.set.has_chart_monitor):
+        return None
+    start = time.perf_counter()
+    t0, t_end, rtol, atol = problem["t0"], problem["t_end"], problem["rtol"], problem["atol"]
+    save_at, max_steps = problem["save_at"], problem["max_steps"]
+    y0 = problem["y0"]
+    batch, n_state = y0.shape[:-1], y0.shape[-1]
+    Y = np.ascontiguousarray(y0.reshape(-1, n_state))
+    f0 = model.generator(Y)
+    tab = meth.tableau
+    h = problem["h"] or S._initial_step(model, y0, t0, t_end, tab.order_embedded, rtol, atol)
+    h_cap = problem["max_step"] or np.inf
+    h = min(h, h_cap)
+    save_first = save_at is None or save_at[0] == t0
+    code, ts, states, t, Yf, acc, rej, nonfinite = run_adaptive_rkmk(
+        kern, tab, meth.dexpinv_order, Y, f0, t0, t_end, h, h_cap, rtol, atol, meth.safety, meth.factor_min,
+        meth.factor_max, meth.error_exponent, max_steps, problem["save_every"], save_at,
+        S.MIN_GAP if has_gap else -np.inf, save_first)
+    Yb = Yf.reshape(batch + (n_state,))
+    if code == DONE:
+        status, message = S.Status.SUCCESS, f"reached t_end = {t_end:g} in {acc} accepted steps ({rej} rejected)"
+    elif code == MAX_STEPS:
+        status = S.Status.MAX_STEPS
+        message = (f"max_steps = {max_steps} (accepted + rejected attempts) reached at t = {t:.10g} before "
+                   f"t_end = {t_end:g}")
+    elif code == CHART:
+        status = S.Status.CHART_SINGULAR
+        message = S.ChartGuard(model, fixed_step=False).check(Yb, t, h) or (
+            f"chart singular at t = {t:.10g} (the compiled guard's gap limit {S.MIN_GAP:g})")
+    elif code == UNDERFLOW:
+        status = S.Status.STEP_SIZE_UNDERFLOW
+        why = " (rejected trial states were not finite: the model's domain, e.g. a_i <= 0)" if nonfinite else ""
+        message = (f"step size underflow at t = {t:.10g}: the error control asked for a step below the "
+                   f"floating-point spacing of t ({10 * abs(np.nextafter(t, np.inf) - t):.3g}); the solution may be "
+                   f"singular there{why}")
+    else:  # pragma: no cover - the executor returns one of the codes above
+        raise RuntimeError(f"compiled adaptive RKMK returned code {code}")
+    states = states.reshape((states.shape[0],) + batch + (n_state,))
+    sol = S._finish(problem, stepper, ts, states, status, message, acc, rej, t, Yb)
+    sol.stats["wall_time"] = time.perf_counter() - start
+    sol.stats["fast_path"] = f"numba ({kern.set.name} kernels)"
     return sol
 
 

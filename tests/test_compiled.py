@@ -684,3 +684,71 @@ def test_numba_custom_potential_is_in_the_compiled_rhs_too():
     builtin = lg.RiemannEllipsoid(potential=P.Harmonic(1.3) + P.Polytrope(0.5, 5 / 3))
     y0 = user.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
     assert_close(user.rhs(0.0, y0), builtin.rhs(0.0, y0), KERNEL_RTOL, "rhs")
+
+
+# -- every fixed-step method of METHODS, and RKMK45, on the compiled path ---------------------------
+def _numpy_solve(*args, **kw):
+    """solve() with the compiled hooks removed: the generic numpy path."""
+    import integrators as itg
+    from integrators import solver
+
+    hooks = list(solver.FAST_PATHS)
+    solver.FAST_PATHS.clear()
+    try:
+        return itg.solve(*args, **kw)
+    finally:
+        solver.FAST_PATHS.extend(hooks)
+
+
+ALL_COMPILED = ["LieEuler", "RKMK2", "RKMK3", "RKMK4", "CG3", "CF4", "LieTrotter", "Strang", "Yoshida4", "Suzuki4",
+                "McLachlan4", "Yoshida6", "KahanLi6", "KahanLi8", "RK4", "StormerVerlet", "StormerVerletYoshida4",
+                "StormerVerletYoshida6"]
+
+
+def test_every_fixed_step_method_is_compiled():
+    import integrators as itg
+
+    fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive and m.kind != "two-part-splitting")
+    assert fixed == sorted(ALL_COMPILED)
+
+
+@pytest.mark.parametrize("method", ALL_COMPILED + ["RKMK45"])
+def test_compiled_path_matches_the_numpy_path(method):
+    """Self-gravity + pressure (Carlson integrals in the kernels), an ensemble of two, saves every 7
+    steps: the same statuses, step counts and times; states to RUN_RTOL (fixed steps: the same
+    arithmetic up to the order of operations).  RKMK45 picks its steps from an error norm
+    evaluated in another order, so its steps shift by round-off, which the local error then
+    carries: states to 1e-7 (its rtol is 1e-9 over t = 1), while save_at pins the times exactly."""
+    import integrators as itg
+
+    model = lg.RiemannEllipsoid(potential=POTENTIALS["gravity"], mass=1.3, radius=0.8)
+    y0 = random_states(model, np.random.default_rng(7), n=2)
+    if method == "RKMK45":
+        kw = dict(rtol=1e-9, atol=1e-11, save_at=np.linspace(0.0, 1.0, 11))
+    else:
+        kw = dict(h=0.01, save_every=7)
+    a = itg.solve(model, y0, 1.0, method=method, **kw)
+    b = _numpy_solve(model, y0, 1.0, method=method, **kw)
+    assert a.stats["fast_path"].startswith("numba") and "fast_path" not in b.stats
+    assert a.status == b.status == "success", (a.message, b.message)
+    assert a.stats["steps"] == b.stats["steps"] and a.message == b.message
+    np.testing.assert_array_equal(a.t, b.t)
+    assert_close(a.states, b.states, RUN_RTOL if method != "RKMK45" else 1e-7, f"{method} states")
+
+
+def test_compiled_stormer_verlet_keeps_the_linear_symmetries_exactly():
+    """Störmer–Verlet on the Cartesian kernels keeps L_lab and Kelvin's K (quadratic invariants of
+    linear symmetries; integrators.cartesian) to round-off over 10⁴ steps (≤ 1e-12: a random walk
+    of ~1e-16 per step), while its energy error stays bounded at the splitting error."""
+    import integrators as itg
+
+    model = lg.RiemannEllipsoid(potential=POTENTIALS["gravity"])
+    y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
+    sol = itg.solve(model, y0, 100.0, h=0.01, method="StormerVerlet", save_every=100)
+    assert sol.success and "Cartesian" in sol.stats["fast_path"]
+    Y = sol.cartesian.reshape(-1, 18)
+    xi, xd = Y[:, :9].reshape(-1, 3, 3), Y[:, 9:].reshape(-1, 3, 3)
+    L, K = model.cartesian_L_lab(xi, xd), model.cartesian_kelvin(xi, xd)
+    assert np.max(np.abs(L - L[0])) <= 1e-12 and np.max(np.abs(K - K[0])) <= 1e-12
+    E = model.cartesian_energy(xi, xd)
+    assert np.max(np.abs(E - E[0])) < 1e-3 * abs(E[0])
