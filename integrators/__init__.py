@@ -20,13 +20,11 @@ from .classical import ClassicalRK, ScipyMethod
 from .lie import RKMK, AdaptiveRKMK, ExponentialProduct
 from .references import REFERENCES, cite
 from .solution import Solution, Status
-from .solver import METHODS, ChartGuard, get_method, method_table, method_table_markdown, register_fast_path, solve
+from .solver import METHODS, get_method, method_table, method_table_markdown, solve
 from .splitting import COMPOSITIONS, TWO_PART, CompositionTable, Splitting, TwoPartSplitting, TwoPartTable
 from .tableaux import TABLEAUX, ButcherTableau
 
-# The numba fast paths (integrators/compiled.py) plug into solve() through
-# ``register_fast_path(hook)``; solve() tries each hook before the numpy reference implementation.
-from . import compiled as _compiled  # noqa: E402,F401  (registers solve_fast_path)
+from . import protocols  # noqa: E402
 
 __all__ = [
     "solve",
@@ -50,10 +48,9 @@ __all__ = [
     "TWO_PART",
     "REFERENCES",
     "cite",
-    "ChartGuard",
     "get_method",
     "method_table",
     "method_table_markdown",
-    "register_fast_path",
+    "protocols",
     "order_conditions",
 ]

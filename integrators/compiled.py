@@ -25,7 +25,7 @@ O(saved states), and one solve() is one launch (``LAUNCHES`` counts them).
 One executor is compiled per kernel set and flavour, cached on disk by numba (see the comment
 above ``_SUBFLOW``), and kept for the process.
 
-:func:`solve_fast_path` is registered with ``integrators.solve`` (``register_fast_path``): for a
+:func:`solve_fast_path` is what ``integrators.solve`` calls first (``solve(compiled=False)`` skips it): for a
 model whose ``kernels`` attribute is not None, fixed-step splittings, compositions and RKMK
 methods run here, with the same grid, saves, chart guard, statuses and messages as the numpy
 driver ``solver._run_fixed`` (tests/test_compiled.py compares the two paths).
@@ -47,7 +47,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from . import solver as S
+from . import runs as R
+from .solution import Status
 from .cartesian import CartesianPlanStepper
 from .splitting import PlanStepper
 
@@ -462,7 +463,7 @@ def _finite(y):
 
 
 def _chart_check_template(y, params, h, prev, guard, ginfo, b):
-    """The test of ``integrators.solver.ChartGuard.check`` for a fixed step h, on one trajectory.
+    """The test of the model's step guard (``liegauge._chart.ChartGuard.check``) for a fixed step h, on one trajectory.
 
     guard = (on, MIN_GAP, MAX_ROTATION_PER_STEP, MAX_GAP_CLOSING_PER_STEP); prev < 0: no previous
     gap yet.  Returns (code, new prev); on a refusal ginfo[b] = (gap, prev, rate).
@@ -743,7 +744,7 @@ def run_splitting(kern, plan_parts, plan_coeffs, y0, h, n_steps, save_every=1, m
     first of the next when they are the same part (exact when the sub-flows are exact flows; off
     while a guard watches every grid point).  ``guard = (min_gap, max_rotation_per_step,
     max_gap_closing_per_step)`` checks each trajectory before every step as
-    ``integrators.solver.ChartGuard`` does (``gap_prev``: its last gap, from an earlier run).
+    the model's step guard does (``gap_prev``: its last gap, from an earlier run).
     Returns a :class:`CompiledRun`.
     """
     parts, coeffs = _check_plan(kern, plan_parts, plan_coeffs)
@@ -814,7 +815,7 @@ def solve_fast_path(problem):
 
     It reproduces ``solver._run_fixed`` — the same grid (``solver.FixedGrid``: equal steps, a
     shortened last step, ``save_at`` stretches), saves, ``max_steps``, NaN check after each step
-    and ``ChartGuard`` test before each step, statuses and messages — on the same plan
+    and the model's step-guard test before each step, statuses and messages — on the same plan
     (``stepper.plan``) or tableau, so the numpy stepper is the readable reference of this one.
     The whole run is ONE launch of the executor (serial for a single trajectory), writing the
     saved states into the array that becomes ``Solution.states``.  One difference for
@@ -838,19 +839,20 @@ def solve_fast_path(problem):
     hit = memo.get("compiled") if memo is not None else None
     if hit is None or hit[0] is not kern:
         spec = _method_arrays(kern.set, meth, stepper)
-        guarded = bool(stepper.chart_guard) and callable(getattr(model, "min_gap", None))
-        if guarded and not kern.set.has_chart_monitor:
-            spec = None  # the model has a chart singularity that these kernels cannot watch
-        hit = (kern, spec, guarded)
+        # the model's own guard (integrators.protocols.StepGuard) says what the compiled monitor tests
+        g = R.step_guard(model, fixed_step=True) if stepper.chart_guard else None
+        guarded = g is not None
+        if guarded and not (kern.set.has_chart_monitor and getattr(g, "limits", None) is not None):
+            spec = None  # the model has a guard that these kernels cannot evaluate
+        limits = np.array([1.0, *g.limits]) if guarded and spec is not None else _NO_GUARD
+        hit = (kern, spec, guarded, limits)
         if memo is not None:
             memo["compiled"] = hit
-    _, spec, guarded = hit
+    _, spec, guarded, guard = hit
     if spec is None:
         return None
     kset = kern.set
     walk, mi, mf, mergeable = spec
-    guard = (np.array([1.0, S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP]) if guarded
-             else _NO_GUARD)
 
     start = time.perf_counter()
     grid, n_done, n_out = problem["grid"], problem["n_done"], problem["n_out"]
@@ -864,11 +866,11 @@ def solve_fast_path(problem):
     if jf < 0:
         done, n_keep, Y_end = n_done, n_out, last
         if n_done < grid.total:
-            status = S.Status.MAX_STEPS
+            status = Status.MAX_STEPS
             message = (f"max_steps = {problem['max_steps']} reached at t = {grid.time(n_done):.10g} before "
                        f"t_end = {problem['t_end']:g}")
         else:
-            status = S.Status.SUCCESS
+            status = Status.SUCCESS
             message = f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
     else:
         # the earliest failing step across the ensemble; at equal steps the guard (before the
@@ -883,10 +885,10 @@ def solve_fast_path(problem):
         t, hk = grid.step(done)
         who = f" (ensemble member {member}, flat index)" if batch else ""
         run = CompiledRun(None, None, fail, code, last, None, ginfo)
-        status, message = _failed_step(S, model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk)
+        status, message = _failed_step(model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk)
         message += who
     states = out[:n_keep].reshape((n_keep,) + batch + (n_state,))
-    sol = S._finish(problem, stepper, grid.saved_times(done), states, status, message, done, 0, grid.time(done),
+    sol = R.finish(problem, stepper, grid.saved_times(done), states, status, message, done, 0, grid.time(done),
                     Y_end.reshape(batch + (n_state,)))
     sol.stats["wall_time"] = time.perf_counter() - start
     sol.stats["fast_path"] = f"numba ({kset.name} kernels)"
@@ -901,8 +903,8 @@ def _adaptive_fast_path(problem):
 
     meth, model, stepper = problem["method"], problem["model"], problem["stepper"]
     kern = getattr(model, "kernels", None)
-    has_gap = callable(getattr(model, "min_gap", None))
-    if kern is None or (has_gap and not kern.set.has_chart_monitor):
+    guard = R.step_guard(model, fixed_step=False)
+    if kern is None or (guard is not None and not (kern.set.has_chart_monitor and hasattr(guard, "limits"))):
         return None
     start = time.perf_counter()
     t0, t_end, rtol, atol = problem["t0"], problem["t_end"], problem["rtol"], problem["atol"]
@@ -912,27 +914,27 @@ def _adaptive_fast_path(problem):
     Y = np.ascontiguousarray(y0.reshape(-1, n_state))
     f0 = model.generator(Y)
     tab = meth.tableau
-    h = problem["h"] or S._initial_step(model, y0, t0, t_end, tab.order_embedded, rtol, atol)
+    h = problem["h"] or R.initial_step(model, y0, t0, t_end, tab.order_embedded, rtol, atol)
     h_cap = problem["max_step"] or np.inf
     h = min(h, h_cap)
     save_first = save_at is None or save_at[0] == t0
     code, ts, states, t, Yf, acc, rej, nonfinite = run_adaptive_rkmk(
         kern, tab, meth.dexpinv_order, Y, f0, t0, t_end, h, h_cap, rtol, atol, meth.safety, meth.factor_min,
         meth.factor_max, meth.error_exponent, max_steps, problem["save_every"], save_at,
-        S.MIN_GAP if has_gap else -np.inf, save_first)
+        guard.limits[0] if guard is not None else -np.inf, save_first)
     Yb = Yf.reshape(batch + (n_state,))
     if code == DONE:
-        status, message = S.Status.SUCCESS, f"reached t_end = {t_end:g} in {acc} accepted steps ({rej} rejected)"
+        status, message = Status.SUCCESS, f"reached t_end = {t_end:g} in {acc} accepted steps ({rej} rejected)"
     elif code == MAX_STEPS:
-        status = S.Status.MAX_STEPS
+        status = Status.MAX_STEPS
         message = (f"max_steps = {max_steps} (accepted + rejected attempts) reached at t = {t:.10g} before "
                    f"t_end = {t_end:g}")
     elif code == CHART:
-        status = S.Status.CHART_SINGULAR
-        message = S.ChartGuard(model, fixed_step=False).check(Yb, t, h) or (
-            f"chart singular at t = {t:.10g} (the compiled guard's gap limit {S.MIN_GAP:g})")
+        status = Status.CHART_SINGULAR
+        message = guard.check(Yb, t, h) or (
+            f"chart singular at t = {t:.10g} (the compiled guard's gap limit {guard.limits[0]:g})")
     elif code == UNDERFLOW:
-        status = S.Status.STEP_SIZE_UNDERFLOW
+        status = Status.STEP_SIZE_UNDERFLOW
         why = " (rejected trial states were not finite: the model's domain, e.g. a_i <= 0)" if nonfinite else ""
         message = (f"step size underflow at t = {t:.10g}: the error control asked for a step below the "
                    f"floating-point spacing of t ({10 * abs(np.nextafter(t, np.inf) - t):.3g}); the solution may be "
@@ -940,13 +942,13 @@ def _adaptive_fast_path(problem):
     else:  # pragma: no cover - the executor returns one of the codes above
         raise RuntimeError(f"compiled adaptive RKMK returned code {code}")
     states = states.reshape((states.shape[0],) + batch + (n_state,))
-    sol = S._finish(problem, stepper, ts, states, status, message, acc, rej, t, Yb)
+    sol = R.finish(problem, stepper, ts, states, status, message, acc, rej, t, Yb)
     sol.stats["wall_time"] = time.perf_counter() - start
     sol.stats["fast_path"] = f"numba ({kern.set.name} kernels)"
     return sol
 
 
-def _failed_step(S, model, stepper, run, member, Y_good, done, t, hk):
+def _failed_step(model, stepper, run, member, Y_good, done, t, hk):
     """Status and message of the step at which the compiled run stopped, decided as
     ``solver._run_fixed_loop`` decides it: the chart guard first (from the member's state and gap
     history), else the numpy stepper retakes the step from the same state, so that the model's
@@ -956,33 +958,31 @@ def _failed_step(S, model, stepper, run, member, Y_good, done, t, hk):
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if run.code[member] == CHART_SINGULAR:
-                g = S.ChartGuard(model, fixed_step=True)
+                g = R.step_guard(model, fixed_step=True)
                 prev = float(run.chart_info[member, 1])
                 g.prev_gap = prev if prev >= 0 else None
                 message = g.check(run.last[member], t, hk)
                 if message:
-                    status = S.Status.CHART_SINGULAR
+                    status = Status.CHART_SINGULAR
             if status is None:
                 y_try = stepper.step(Y_good, t, hk)
                 if not np.all(np.isfinite(y_try)):
-                    status = S.Status.DIVERGED
+                    status = Status.DIVERGED
                     message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "
                                f"{t + hk:.10g}, h = {hk:g})")
-    except S._RUN_ERRORS as exc:
-        status = S._status_of(exc)
+    except R.RUN_ERRORS as exc:
+        status = R.status_of(exc)
         message = (f"the model refused the state in step {done + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
                    f"{type(exc).__name__}: {exc}")
     if status is None:  # numpy would have gone on: round-off at a threshold; report what the compiled run saw
         if run.code[member] == CHART_SINGULAR:
             gap, _, rate = run.chart_info[member]
-            status = S.Status.CHART_SINGULAR
+            status = Status.CHART_SINGULAR
             message = (f"chart singular at t = {t:.10g}: relative gap {gap:.3g} of a_i = a_j, gauge rotation "
                        f"rate {rate:.3g} at h = {hk:.3g} (at the guard's threshold)")
         else:
-            status = S.Status.DIVERGED
+            status = Status.DIVERGED
             message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "
                        f"{t + hk:.10g}, h = {hk:g}) in the compiled run")
     return status, message
 
-
-S.register_fast_path(solve_fast_path)  # solve() tries this hook before its numpy drivers

@@ -17,7 +17,9 @@ from ._base import Method
 from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
-from .solution import Solution, Status
+from . import compiled as _compiled
+from .runs import RUN_ERRORS, finish, initial_step, status_of, step_guard
+from .solution import Status
 from .splitting import (
     BLANESMOAN4,
     BLANESMOAN6,
@@ -89,100 +91,6 @@ def get_method(method) -> Method:
         return METHODS[method]
     except (KeyError, TypeError):
         raise ValueError(f"unknown method {method!r}; valid names: {', '.join(METHODS)}") from None
-
-
-#: hooks tried by :func:`solve` before the numpy implementation: ``hook(problem) -> Solution or
-#: None`` where ``problem`` is the dict of checked arguments (model, method, y0, t0, t_end, h,
-#: grid, save_mask, save_at, rtol, atol, max_steps, part order, and the numpy stepper).  The
-#: numba fast paths of integrators/compiled.py register here; they implement the same
-#: plan/tableau, so the numpy code below is their readable reference.
-FAST_PATHS: list = []
-
-
-def register_fast_path(hook):
-    if hook not in FAST_PATHS:
-        FAST_PATHS.append(hook)
-    return hook
-
-
-# --------------------------------------------------------------------------------------------
-# Chart-singularity guard (SPEC §3)
-# --------------------------------------------------------------------------------------------
-
-#: a fixed step may turn R or S by at most this angle: near a_i = a_j the gauge rotation rates
-#: ω_k, λ_k ∝ (L_k − C_k)/(a_i − a_j)² blow up, and beyond ~0.5 rad per step the step no longer
-#: resolves the coupled gauge motion (the split sub-flows, and RK stages, decouple) — the run
-#: diverges or silently jumps to a wrong trajectory (SPEC §3: a splitting at h = 3e-3 diverged
-#: near a gap of 6e-4).
-MAX_ROTATION_PER_STEP = 0.5
-#: a fixed step may close at most this fraction of the remaining gap: the rates are read at the
-#: grid points only, and a passage of width ~gap/|d gap/dt| shorter than h happens *between*
-#: them (seen with Strang at h = 3e-3: the rate stayed below the limit at every grid point while
-#: the gap went 2e-3 -> 1e-4 -> 2e-3 inside one step, and the run went on with a wrong state).
-MAX_GAP_CLOSING_PER_STEP = 0.5
-#: relative gap |a_i − a_j|/max(a) below which the chart is given up for every method: the
-#: gauge rates are then ≳ (L_k − C_k)/(m·1e-16), beyond any step a double can represent sensibly
-MIN_GAP = 1e-8
-
-
-class ChartGuard:
-    """Watches a chart state for the a_i = a_j singularity (models with ``min_gap``, SPEC §3).
-
-    Every method: ``min_gap(y) < MIN_GAP`` is chart_singular.  Fixed-step methods also: the
-    gauge rotation per step ``max(|ω|, |λ|)·h > MAX_ROTATION_PER_STEP`` (rates read from the
-    SO(3) factors of ``generator(y)``), or the gap closing by more than
-    ``MAX_GAP_CLOSING_PER_STEP`` of what is left in one step (the next step would jump through
-    an unresolved passage).  A new guard is made for each run (it remembers the last gap).
-    """
-
-    def __init__(self, model, fixed_step):
-        self.model = model
-        group = getattr(model, "group", None)
-        self.rotation_slices = []
-        if fixed_step and group is not None and hasattr(group, "factors"):
-            off = 0
-            for f, d in zip(group.factors, group.dims):
-                if str(getattr(f, "name", "")).startswith("SO("):
-                    self.rotation_slices.append(slice(off, off + d))
-                off += d
-        self.fixed_step = fixed_step
-        self.check_rates = fixed_step and bool(self.rotation_slices) and hasattr(model, "generator")
-        self.prev_gap = None
-
-    @classmethod
-    def maybe(cls, model, fixed_step):
-        return cls(model, fixed_step) if callable(getattr(model, "min_gap", None)) else None
-
-    def check(self, y, t, h):
-        """None if fine, else the message of a chart_singular status."""
-        gap = float(np.min(self.model.min_gap(y)))
-        if not np.isfinite(gap):
-            return None  # the NaN check reports it
-        prev, self.prev_gap = self.prev_gap, gap
-        advice = (
-            " Near a_i = a_j the chart ξ = Rᵗ A S is singular and R, S spin fast in a nearly pure gauge "
-            "motion that a fixed step cannot resolve. Use an adaptive method (method='RKMK45' with rtol/atol) "
-            "or the Cartesian form (method='StormerVerlet', which has no chart singularity)."
-        )
-        where = f"chart singular at t = {t:.10g}: the shape came within a relative gap {gap:.3g} of a_i = a_j"
-        if gap < MIN_GAP:
-            return f"{where} (limit {MIN_GAP:g})." + advice
-        if not self.fixed_step:
-            return None
-        if self.check_rates:
-            f = self.model.generator(y)
-            rate = max(float(np.max(np.linalg.norm(f[..., s], axis=-1))) for s in self.rotation_slices)
-            if rate * h > MAX_ROTATION_PER_STEP:
-                return (
-                    f"{where}; the gauge rotation rate {rate:.3g} rad per unit time turns R or S by "
-                    f"{rate * h:.3g} rad per step at h = {h:.3g} (limit {MAX_ROTATION_PER_STEP} rad per step)." + advice
-                )
-        if prev is not None and prev - gap > MAX_GAP_CLOSING_PER_STEP * gap:
-            return (
-                f"{where}, and it closes by {prev - gap:.3g} per step at h = {h:.3g}: the next step would pass "
-                f"the near-singular region (a passage shorter than the step) without resolving it." + advice
-            )
-        return None
 
 
 # --------------------------------------------------------------------------------------------
@@ -515,6 +423,7 @@ def solve(
     max_step=None,
     check_frames=True,
     project=False,
+    compiled=True,
 ):
     """Integrate ``model`` from ``y0`` at ``t0`` to ``t_end`` with a method of :data:`METHODS`.
 
@@ -531,7 +440,9 @@ def solve(
     are not orthogonal (to continue a classical method's run, whose frames drift by design).
     ``project=True`` applies ``model.project(y)`` after every fixed step: the projection method
     for a model with a holonomic constraint (e.g. the incompressible ellipsoid's a1a2a3 = V0;
-    Hairer–Lubich–Wanner, GNI §IV.4); it runs the numpy path.
+    Hairer–Lubich–Wanner, GNI §IV.4); it runs the numpy path.  ``compiled=False`` runs the
+    generic numpy path even where the model has compiled kernels (for comparisons; the compiled
+    path, ``integrators.compiled``, is taken by every method of a model with kernels otherwise).
 
     Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
     underflow, chart singularity) come back as its ``status`` with the states saved so far.
@@ -558,8 +469,8 @@ def solve(
                 del _SET_UPS[next(iter(_SET_UPS))]
             _SET_UPS[key] = problem
     meth = problem["method"]
-    for hook in FAST_PATHS if not project else ():  # the compiled paths know no projection
-        sol = hook(problem)
+    if compiled and not project:  # the compiled paths know no projection
+        sol = _compiled.solve_fast_path(problem)
         if sol is not None:
             return sol
     start = time.perf_counter()
@@ -571,60 +482,6 @@ def solve(
         sol = _run_fixed(problem)
     sol.stats["wall_time"] = time.perf_counter() - start
     return sol
-
-
-def _finish(problem, stepper, ts, Ys, status, message, steps, rejected, t_final, Y_final, extra=None):
-    """The Solution of a run: ``ts`` and ``Ys`` are the saved times and states, as arrays (the
-    fixed-step drivers write into a preallocated array) or lists (the adaptive ones)."""
-    meth = problem["method"]
-    batch = problem["y0"].shape[:-1]
-    is_cart = getattr(stepper, "representation", "chart") == "cartesian"
-    if isinstance(Ys, np.ndarray):
-        Yarr = Ys
-    elif Ys:
-        Yarr = np.stack(Ys)
-    else:
-        n = 18 if is_cart else problem["y0"].shape[-1]
-        Yarr = np.empty((0,) + batch + (n,))
-    cart = cart_final = None
-    if is_cart:
-        cart, cart_final = Yarr, Y_final
-        states, failed = stepper.to_chart(Yarr) if len(Yarr) else (np.empty((0,) + problem["y0"].shape), 0)
-        y_final, failed_final = stepper.to_chart(Y_final)
-        if failed or failed_final:
-            message += (
-                f" {failed} saved state(s) could not be converted to the chart (degenerate shape a_i = a_j: "
-                "ChartSingularError); they are NaN in `states`, and Solution.cartesian holds all (ξ, ξ̇)."
-            )
-    else:
-        states, y_final = Yarr, Y_final
-    stats = {"steps": steps, "rejected": rejected, "wall_time": 0.0, "method": meth.name}
-    if problem["h"] is not None and not meth.adaptive:
-        stats["h"] = problem["h"]
-    if extra:
-        stats.update(extra)
-    return Solution(
-        t=np.asarray(ts, dtype=float),
-        states=states,
-        status=status,
-        message=message,
-        stats=stats,
-        method=meth.name,
-        t_final=float(t_final),
-        y_final=y_final,
-        cartesian=cart,
-        cartesian_final=cart_final,
-    )
-
-
-#: exceptions a model may raise from inside a step when the state left its domain (e.g. a
-#: potential refusing a_i <= 0, or ChartSingularError): during a run they become a status
-_RUN_ERRORS = (ValueError, ArithmeticError)
-
-
-def _status_of(exc):
-    """The status of a model's exception during a run: ChartSingularError -> chart_singular."""
-    return Status.CHART_SINGULAR if type(exc).__name__ == "ChartSingularError" else Status.DIVERGED
 
 
 class _ProjectedStepper:
@@ -650,7 +507,7 @@ def _run_fixed_loop(problem):
     never materialised) and writes the saved states into a preallocated array."""
     model, stepper, h = problem["model"], problem["stepper"], problem["h"]
     grid, max_steps = problem["grid"], problem["max_steps"]
-    guard = ChartGuard.maybe(model, fixed_step=True) if stepper.chart_guard else None
+    guard = step_guard(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
     Y = np.empty((problem["n_out"],) + np.shape(y))
     i = 0
@@ -672,8 +529,8 @@ def _run_fixed_loop(problem):
                     status, message = Status.CHART_SINGULAR, msg
                     break
                 y_new = step(y, t, hk)
-            except _RUN_ERRORS as exc:
-                status = _status_of(exc)
+            except RUN_ERRORS as exc:
+                status = status_of(exc)
                 message = (
                     f"the model refused the state in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
                     f"{type(exc).__name__}: {exc}"
@@ -698,25 +555,7 @@ def _run_fixed_loop(problem):
             message = f"max_steps = {max_steps} reached at t = {grid.time(g):.10g} before t_end = {problem['t_end']:g}"
         else:
             message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}"
-    return _finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
-
-
-def _rms(x, scale):
-    return float(np.max(np.sqrt(np.mean((x / scale) ** 2, axis=-1))))
-
-
-def _initial_step(model, y0, t0, t_end, order, rtol, atol):
-    """Hairer–Nørsett–Wanner, Sect. II.4 (the starting step used by scipy's solvers), with ẏ from
-    ``model.rhs``; the ensemble takes its smallest estimate."""
-    f0 = model.rhs(t0, y0)
-    scale = atol + rtol * np.abs(y0)
-    d0, d1 = _rms(y0, scale), _rms(f0, scale)
-    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-    h0 = min(h0, t_end - t0)
-    f1 = model.rhs(t0 + h0, y0 + h0 * f0)
-    d2 = _rms(f1 - f0, scale) / h0
-    h1 = max(1e-6, h0 * 1e-3) if max(d1, d2) <= 1e-15 else (0.01 / max(d1, d2)) ** (1.0 / (order + 1))
-    return min(100 * h0, h1, t_end - t0)
+    return finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
 
 
 def _run_adaptive(problem):
@@ -728,10 +567,10 @@ def _run_adaptive_loop(problem):
     model, stepper, meth = problem["model"], problem["stepper"], problem["method"]
     t0, t_end, rtol, atol = problem["t0"], problem["t_end"], problem["rtol"], problem["atol"]
     save_at, save_every, max_steps = problem["save_at"], problem["save_every"], problem["max_steps"]
-    guard = ChartGuard.maybe(model, fixed_step=False)
+    guard = step_guard(model, fixed_step=False)
     y = problem["y0"]
     f = model.generator(y)
-    h = problem["h"] or _initial_step(model, y, t0, t_end, meth.tableau.order_embedded, rtol, atol)
+    h = problem["h"] or initial_step(model, y, t0, t_end, meth.tableau.order_embedded, rtol, atol)
     h_cap = problem["max_step"] or np.inf
     h = min(h, h_cap)
     t = t0
@@ -775,7 +614,7 @@ def _run_adaptive_loop(problem):
             break
         try:
             y_new, f_new, err = stepper.attempt(y, f, h_try, rtol, atol)
-        except _RUN_ERRORS as exc:  # a trial stage left the model's domain: reject and shrink h
+        except RUN_ERRORS as exc:  # a trial stage left the model's domain: reject and shrink h
             y_new, f_new, err = y, f, np.inf
             last_refusal = f" (the last rejected attempt raised {type(exc).__name__}: {exc})"
         if np.isfinite(err) and err <= 1.0 and np.all(np.isfinite(y_new)):
@@ -809,7 +648,7 @@ def _run_adaptive_loop(problem):
             fac_max = 1.0  # no growth right after a rejection (HNW II.4)
     if status is Status.SUCCESS:
         message = f"reached t_end = {t_end:g} in {accepted} accepted steps ({rejected} rejected)"
-    return _finish(problem, stepper, ts, Ys, status, message, accepted, rejected, t, y)
+    return finish(problem, stepper, ts, Ys, status, message, accepted, rejected, t, y)
 
 
 def _flat_rhs(model):
@@ -841,7 +680,7 @@ def _run_scipy(problem):
             "differ; pass save_at=[...] (e.g. numpy.linspace(t0, t_end, 101)) for a batch y0"
         )
     cls = meth.solver_class()
-    guard = ChartGuard.maybe(model, fixed_step=False)
+    guard = step_guard(model, fixed_step=False)
     members = y0.reshape(-1, y0.shape[-1])
     results = []
     fun = _flat_rhs(model)
@@ -873,8 +712,8 @@ def _run_scipy(problem):
             try:
                 with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                     msg = solver.step()
-            except _RUN_ERRORS as exc:
-                status = _status_of(exc)
+            except RUN_ERRORS as exc:
+                status = status_of(exc)
                 message = f"the model refused a state near t = {t_old:.10g}: {type(exc).__name__}: {exc}"
                 break
             steps += 1
@@ -910,7 +749,7 @@ def _run_scipy(problem):
         ts, Ys, status, message, steps, t_last, y_last, nfev = results[0]
         if status is Status.SUCCESS:
             message = f"reached t_end = {t_end:g} in {steps} steps ({nfev} rhs evaluations)"
-        return _finish(
+        return finish(
             problem, problem["stepper"], ts, Ys, status, message, steps, None, t_last, y_last, {"nfev": nfev}
         )
     n_common = min(len(r[0]) for r in results)
@@ -930,4 +769,4 @@ def _run_scipy(problem):
         )
     t_final = min(r[5] for r in results)
     y_final = np.stack([r[6] for r in results]).reshape(y0.shape)
-    return _finish(problem, problem["stepper"], ts, Ys, status, message, steps, None, t_final, y_final, {"nfev": nfev})
+    return finish(problem, problem["stepper"], ts, Ys, status, message, steps, None, t_final, y_final, {"nfev": nfev})

@@ -20,6 +20,9 @@ from ._model import PAIRS
 class ChartSingularError(ValueError):
     """The state is at (or too close to) a degenerate shape |a_i| = |a_j| where the chart fails."""
 
+    #: the status a run that meets it ends with (``integrators.runs.status_of``)
+    status = "chart_singular"
+
 
 #: relative gap ||a_i| − |a_j|| / max|a| at or below which the chart is refused.  At a gap g the
 #: frames R, S are determined only to ~ε/g (the SVD's conditioning), and the velocity split

@@ -587,12 +587,10 @@ def test_solve_fast_path_matches_numpy_path(case, kwargs, status, monkeypatch):
     (to RUN_RTOL), status, message, final state and step count — including the chart guard's
     refusals (same step, same words), NaN divergence, max_steps, save_at and a shortened last step."""
     import integrators as itg
-    from integrators import solver
 
     model, y0 = case()
-    with monkeypatch.context() as mp, np.errstate(all="ignore"):
-        mp.setattr(solver, "FAST_PATHS", [])
-        ref = itg.solve(model, y0, **kwargs)
+    with np.errstate(all="ignore"):
+        ref = itg.solve(model, y0, compiled=False, **kwargs)
     assert "fast_path" not in ref.stats
     assert str(ref.status) == status, ref.message  # the scenario does what it was built for
     _with_kernels(model, monkeypatch)
@@ -688,16 +686,10 @@ def test_numba_custom_potential_is_in_the_compiled_rhs_too():
 
 # -- every fixed-step method of METHODS, and RKMK45, on the compiled path ---------------------------
 def _numpy_solve(*args, **kw):
-    """solve() with the compiled hooks removed: the generic numpy path."""
+    """solve() on the generic numpy path."""
     import integrators as itg
-    from integrators import solver
 
-    hooks = list(solver.FAST_PATHS)
-    solver.FAST_PATHS.clear()
-    try:
-        return itg.solve(*args, **kw)
-    finally:
-        solver.FAST_PATHS.extend(hooks)
+    return itg.solve(*args, compiled=False, **kw)
 
 
 ALL_COMPILED = ["LieEuler", "RKMK2", "RKMK3", "RKMK4", "CG3", "CF4", "LieTrotter", "Strang", "Yoshida4", "Suzuki4",

@@ -219,15 +219,8 @@ def incompressible(potential=TRAP):
 
 
 def solve_numpy(model, y0, *args, **kwargs):
-    """solve() on its numpy path (no fast-path hooks): PlanStepper walking ``model.subflows``."""
-    from integrators import solver
-
-    hooks = solver.FAST_PATHS[:]
-    solver.FAST_PATHS.clear()
-    try:
-        return integrators.solve(model, y0, *args, **kwargs)
-    finally:
-        solver.FAST_PATHS.extend(hooks)
+    """solve() on its numpy path (compiled=False): PlanStepper walking ``model.subflows``."""
+    return integrators.solve(model, y0, *args, compiled=False, **kwargs)
 
 
 #: (method, model factory, part order) of the compiled-path tests

@@ -75,10 +75,9 @@ def test_huge_step_count_allocates_no_grid(fast, monkeypatch):
     here 1001 states of 12 floats (≈ 0.1 MB), against a bound of 2 MB (room for the Solution, the
     stepper and numpy's temporaries, and 5 orders of magnitude below the grid)."""
     body, y0 = _body()
-    if not fast:
-        monkeypatch.setattr(solver, "FAST_PATHS", [])
-    itg.solve(body, y0, t_end=1e-7, h=1e-8, method="Strang")  # warm-up (see _peak)
-    sol, peak = _peak(lambda: itg.solve(body, y0, t_end=1e3, h=1e-8, method="Strang", max_steps=1000))
+    itg.solve(body, y0, t_end=1e-7, h=1e-8, method="Strang", compiled=fast)  # warm-up (see _peak)
+    sol, peak = _peak(lambda: itg.solve(body, y0, t_end=1e3, h=1e-8, method="Strang", max_steps=1000,
+                                        compiled=fast))
     assert sol.status is Status.MAX_STEPS and "max_steps = 1000 reached" in sol.message
     assert ("fast_path" in sol.stats) is fast
     assert sol.stats["steps"] == 1000 and sol.states.shape == (1001, 12)
@@ -170,9 +169,8 @@ def test_one_launch_per_solve_and_same_answer_as_numpy(case, kwargs, status, mon
     if batch:  # the failure is between two saves: the state at the last good step is not saved
         assert sol.stats["steps"] % kwargs["save_every"] != 0
     assert n == {"serial": 0 if batch else 1, "parallel": 1 if batch else 0}
-    with monkeypatch.context() as mp, np.errstate(all="ignore"):
-        mp.setattr(solver, "FAST_PATHS", [])
-        ref = itg.solve(model, y0, **kwargs)
+    with np.errstate(all="ignore"):
+        ref = itg.solve(model, y0, compiled=False, **kwargs)
     assert sol.status is ref.status
     if batch:  # each member is guarded on its own gaps (numpy: the ensemble's smallest), so the
         # guard's numbers differ; where and when it stopped must not
@@ -275,9 +273,7 @@ def test_repeated_calls_check_and_use_their_own_y0(monkeypatch):
     b = itg.solve(body, y1, **kwargs)
     assert "fast_path" in a.stats and "fast_path" in b.stats
     np.testing.assert_array_equal(b.states[0], y1)
-    with monkeypatch.context() as mp:
-        mp.setattr(solver, "FAST_PATHS", [])
-        ref = itg.solve(body, y1, **kwargs)
+    ref = itg.solve(body, y1, compiled=False, **kwargs)
     assert np.max(np.abs(b.states - ref.states)) <= 2e-12 * max(1.0, np.max(np.abs(ref.states)))
     bad = y1.copy()
     bad[0] += 1e-3  # R no longer orthogonal

@@ -44,7 +44,7 @@ import numpy as np
 import liegauge as lg
 from integrators import METHODS
 from integrators import compiled as C
-from integrators import solver as S
+from liegauge._chart import ChartGuard
 from liegauge.constrained_flows import ConstrainedRiemannEllipsoid
 
 COMMAND = "python -m validation.benchmarks.constrained"
@@ -94,7 +94,7 @@ class Measure:
         if self.kern is None:
             raise RuntimeError(f"{key}: the model has no compiled kernels")
         self.parts, self.coeffs = C.plan_arrays(self.kern, METHODS["Strang"].plan(order or model.splitting))
-        self.guard = (S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP)
+        self.guard = ChartGuard.limits
         self.n = 1000
         self.samples = []
         self.failed = False

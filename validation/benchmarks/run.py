@@ -50,6 +50,7 @@ import numpy as np
 import liegauge as lg
 from integrators import compiled as C
 from liegauge import SO3
+from liegauge._chart import ChartGuard
 from liegauge.kernels import kernels_for
 from numba import njit
 
@@ -339,10 +340,9 @@ class Measure:
 
 
 def _guard():
-    """The chart guard of solve() for fixed steps (integrators.solver), as the fast path applies it."""
-    from integrators import solver as S
-
-    return (S.MIN_GAP, S.MAX_ROTATION_PER_STEP, S.MAX_GAP_CLOSING_PER_STEP)
+    """The chart guard's limits for fixed steps (the model's guard, ``liegauge._chart.ChartGuard``), as
+    the compiled path applies them."""
+    return ChartGuard.limits
 
 
 def _with_kernels(model):
