@@ -28,7 +28,7 @@ above ``_SUBFLOW``), and kept for the process.
 :func:`solve_fast_path` is what ``integrators.solve`` calls first (``solve(compiled=False)`` skips it): for a
 model whose ``kernels`` attribute is not None, fixed-step splittings, compositions and RKMK
 methods run here, with the same grid, saves, chart guard, statuses and messages as the numpy
-driver ``solver._run_fixed`` (tests/test_compiled.py compares the two paths).
+driver ``solver._run_fixed`` (tests/integrators/test_compiled.py compares the two paths).
 
 Failures come back as data, never as exceptions from inside compiled code: ``fail_step[b]`` is
 the first step after which trajectory ``b`` held a NaN or inf (−1 if none); its later save slots
@@ -953,7 +953,7 @@ def _failed_step(model, stepper, run, member, Y_good, done, t, hk):
     ``solver._run_fixed_loop`` decides it: the chart guard first (from the member's state and gap
     history), else the numpy stepper retakes the step from the same state, so that the model's
     own refusals (a potential rejecting a_i <= 0: ValueError) come out with numpy's words.  The
-    messages are solver's; tests/test_compiled.py compares them with the numpy path's."""
+    messages are solver's; tests/integrators/test_compiled.py compares them with the numpy path's."""
     status = message = None
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):

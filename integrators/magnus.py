@@ -10,7 +10,7 @@ Gauss–Legendre nodes; also Iserles, Munthe-Kaas, Nørsett, Zanna, Acta Numeric
 
 Ω^[4] reproduces the Magnus series Ω_1 + Ω_2 to O(h⁵) (local error O(h⁵), global order 4); the
 update stays on the group exactly because it is an exponential of an algebra element.  Derivation
-check (tests/test_gauge_magnus.py): for A(t) = a_0 + a_1 (t − h/2), Ω_2 = −(h³/12)[a_0, a_1] and
+check (tests/integrators/test_gauge_magnus.py): for A(t) = a_0 + a_1 (t − h/2), Ω_2 = −(h³/12)[a_0, a_1] and
 −(√3/12) h² [A_1, A_2] = −(h³/12)[a_0, a_1].
 
 Generic: this module knows nothing of the physics.  It sees the group either as plain matrices

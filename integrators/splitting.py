@@ -32,7 +32,7 @@ from .plans import compose_plan, merge_plan, strang_plan, trotter_plan, two_part
 from .references import REFERENCES
 
 # --------------------------------------------------------------------------------------------
-# Coefficient tables (stored with their source; tested in tests/test_integrators_coefficients.py)
+# Coefficient tables (stored with their source; tested in tests/integrators/test_integrators_coefficients.py)
 # --------------------------------------------------------------------------------------------
 
 

@@ -455,7 +455,7 @@ def directional_derivative(f, xi, V, h=2e-4):
     The step is relative, ``t = h ‖ξ‖/‖V‖``.  Truncation is O(h⁴) with the constant set by the scale
     on which f varies — for chart-defined fields the smallest axis gap δ = min|a_i − a_j|, so
     ~ (h‖ξ‖/δ)⁴ ≈ 1e-11 at δ ≈ 0.3 — and round-off is ≈ 1e-16/h ≈ 1e-12 relative to f.  Measured in
-    tests/test_gauge_curvature.py: ≲ 1e-11 against exact brackets of invariant fields, ≲ 1e-11 for
+    tests/liegauge/test_gauge_curvature.py: ≲ 1e-11 against exact brackets of invariant fields, ≲ 1e-11 for
     the commutators of the horizontal frame and ≲ 2e-10 for the curvature of every connection at
     a = (1.3, 1.0, 0.7) (chart-defined horizontal spaces vary on the gap scale).
     """

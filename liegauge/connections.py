@@ -17,7 +17,7 @@ Built-ins (seed §4 and §5; (i, j, k) cyclic, ``PAIRS``):
 * ``custom(gamma_fn)`` any smooth user Γ(a).
 
 Field tensors (``Eq.(fieldtensors)``), checked against Lie brackets of horizontal vector fields on
-GL+(3) and against small-loop holonomy (tests/test_gauge_curvature.py, test_gauge_holonomy.py):
+GL+(3) and against small-loop holonomy (tests/liegauge/test_gauge_curvature.py, test_gauge_holonomy.py):
 
     T_ij = ½ ∂Γ_j/∂a_i,       R_k = ½ (Γ_k − Γ_i Γ_j).
 

@@ -99,7 +99,7 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
     keep K out of the merged end slots of a composition — see the module docstring).
     ``geodesic_substep``: largest velocity turn |τ p|/(m min a) per Kahan–Li substep (default 0.1,
     an order-8 local error ~0.1⁹ times the error constant; with it Yoshida4 keeps order 4 in
-    tests/test_constrained_splitting.py — the geodesic drift is not checked against an exact
+    tests/liegauge/test_constrained_splitting.py — the geodesic drift is not checked against an exact
     geodesic there).
 
     >>> import liegauge as lg

@@ -50,7 +50,7 @@ the Kelvin circulation ∮ v·dl around the equator), energy ``E/(G M²/ā)`` wi
 The harmonic-trap family (``harmonic``) uses V = (k/2) Σ a_i² with the same incompressibility
 constraint; its frequencies are in units of √(k/m) (m = M R0²/5) and its energies in m (k/m) ā².
 
-Published values reproduced in the tests (``tests/test_equilibria.py``), each with its source there.
+Published values reproduced in the tests (``tests/liegauge/test_equilibria.py``), each with its source there.
 """
 
 from __future__ import annotations
@@ -563,7 +563,7 @@ def s_type_members(b_over_a, f):
     a3/a1.  With λ3 = γ ω3, γ = −f a1a2/(a1²+a2²), the force balance gives ωλ = X(a), ω²+λ² = Y(a)
     (``_rotation_invariants``), hence the shape condition X (1 + γ²) = γ Y and ω3² = Y/(1 + γ²).
     A scan of 24 values of f ∈ [−100, 100] × 13 of b/a ∈ [0.05, 0.999], a3/a1 ∈ (0.001, 50), found
-    exactly one member each (a subset is in tests/test_equilibria.py); the list form is kept so that
+    exactly one member each (a subset is in tests/liegauge/test_equilibria.py); the list form is kept so that
     a second member would not be lost."""
     b = _check_b(b_over_a)
     try:

@@ -17,7 +17,7 @@ Small loops (non-abelian Stokes).  For the loop x(s) = ε[(cos 2πs − 1) u + s
 exponential chart (R, a) = (exp(x_rot) R0, a0 + x_a) — base point (R0, a0), oriented area πε² in
 the (u, v) plane — the holonomy is ``H = exp(−2 π ε² F(u, v) + O(ε³))`` with F = τ*Ω the curvature
 in the Kobayashi–Nomizu convention of ``liegauge.connections`` (−2F = −ω([hX, hY]) is the
-"physics" curvature).  The error exponent 3 is measured in tests/test_gauge_holonomy.py.
+"physics" curvature).  The error exponent 3 is measured in tests/liegauge/test_gauge_holonomy.py.
 """
 
 from __future__ import annotations

@@ -79,7 +79,7 @@ class RiemannEllipsoid(VibratingModel):
         # kick p by amounts that do not read p (V reads neither L nor C), so V commutes with each h_k
         # and any splitting over (K, h1, h2, h3, V) is the same map as over (K, V, h1, h2, h3) in exact
         # arithmetic, with one ∂V/∂a per Strang step instead of two (measured 1.9× faster per step
-        # for harmonic + polytrope: two fractional powers fewer; tests/test_models.py checks the maps agree)
+        # for harmonic + polytrope: two fractional powers fewer; tests/liegauge/test_models.py checks the maps agree)
         self.splitting = ("K", "h1", "h2", "h3", "V")
 
     # -- construction --------------------------------------------------------------------

@@ -36,7 +36,7 @@ pressure multiplier in closed form, see ``validation.heyoka_models``), built fro
 ``liegauge.equilibria`` with ``Equilibrium.state(model)`` (``in_model_units``: πGρ = 3/4 for
 G = M = R0 = a1a2a3 = 1; k/m = 5 for the trap).  Their ``params`` carry the equilibrium (axes, ω3,
 λ3, periods) and the deviations measured on the double heyoka reference over the span
-(``tests/test_reference_incompressible.py`` checks them).
+(``tests/validation/test_reference_incompressible.py`` checks them).
 
 A physical remark that matters for every harmonic case: the Cartesian solution of m ξ̈ = −k ξ is
 ξ(t) = ξ0 cos Ωt + (ξ̇0/Ω) sin Ωt with Ω = √(k/m), so det ξ(t + π/Ω) = −det ξ(t): **every**

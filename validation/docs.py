@@ -2,7 +2,7 @@
 so that the two cannot disagree (STYLE: tables generated from the registry).
 
 ``python -m validation.docs`` rewrites the block between the markers in README.md;
-``tests/test_docs.py`` fails when the README is out of date.
+``tests/validation/test_docs.py`` fails when the README is out of date.
 """
 
 from __future__ import annotations

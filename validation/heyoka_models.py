@@ -95,7 +95,7 @@ solved by Cramer's rule; the determinant of the 5×5 system is minus the discrim
 Π_{i<j}(x_i − x_j)² of Δ (checked to 40 digits), hence the spheroid singularity.  Diagnostics:
 3 J2 + 2 I1 J1 + I2 J0 = 2/√I3 (integration by parts of Δ^(−1/2)) and
 F = ½ (I1 J2 + 2 I2 J1 + 3 I3 J0) (Euler's relation).  These formulas are tested against
-mpmath quadrature and finite differences in ``tests/test_heyoka_models.py``.
+mpmath quadrature and finite differences in ``tests/validation/test_heyoka_models.py``.
 
 Incompressible ellipsoids (``IncompressibleRiemannEllipsoid``, issue 7)
 ---------------------------------------------------------------------

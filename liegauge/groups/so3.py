@@ -11,7 +11,7 @@ This is the TRANSPOSE of the robotics convention (Sophus, manif, scipy's ``Rotat
 rotation matrices themselves are the same objects; only the parametrisation of the algebra
 differs: ``exp_paper(w) = exp_robotics(-w) = exp_robotics(w).T``.
 
-Consequences used throughout (each is tested in ``tests/test_groups.py``):
+Consequences used throughout (each is tested in ``tests/liegauge/test_groups.py``):
 
 * bracket: ``[hat a, hat b] = hat(-a × b)``, i.e. ``[e_i, e_j] = -eps_ijk e_k`` (seed §4.3);
 * ``ad_a b = -a × b``;

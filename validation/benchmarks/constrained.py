@@ -21,7 +21,7 @@ Systems:
   (K, h1, h2, h3, V), the same method (V commutes with every h_k) with one potential gradient per
   step instead of two — the cheaper order once V is the self-gravity's elliptic integrals;
 * reference: ``RiemannEllipsoid`` in V = (k/2) Σ a² + κ (a1a2a3)^(1−γ), k = 1, γ = 5/3, near its
-  rotating triaxial equilibrium a = (1.4, 1, 0.6) (the one of tests/test_compiled.py), perturbed by
+  rotating triaxial equilibrium a = (1.4, 1, 0.6) (the one of tests/integrators/test_compiled.py), perturbed by
   0.05 so that it oscillates far from the chart singularity; h = 0.01.
 
 Every run goes through ``integrators.compiled.run_splitting`` with the chart guard on (as
@@ -71,7 +71,7 @@ def constrained_system():
 
 def riemann_system():
     """The rotating triaxial equilibrium in the harmonic trap with polytropic pressure (∂H/∂a = 0,
-    L and C along axis 3; tests/test_compiled.py ``triaxial_equilibrium``), perturbed by 0.05."""
+    L and C along axis 3; tests/integrators/test_compiled.py ``triaxial_equilibrium``), perturbed by 0.05."""
     a = np.array([1.4, 1.0, 0.6])
     k, gamma = 1.0, 5 / 3
     kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)  # axis 3: trap and pressure balance

@@ -263,7 +263,7 @@ def fused_riemann_strang(y0, m, k_trap, kappa, gamma, h, n):
 
 def riemann_polytrope_system(a=(1.4, 1.0, 0.6), k=1.0, gamma=5 / 3):
     """Riemann ellipsoid in a harmonic trap with polytropic pressure, V = (k/2) Σ a² + κ (a1a2a3)^(1−γ),
-    near a rotating triaxial equilibrium (tests/test_compiled.py: L, C along axis 3 with ∂H/∂a = 0;
+    near a rotating triaxial equilibrium (tests/integrators/test_compiled.py: L, C along axis 3 with ∂H/∂a = 0;
     κ from k a_3² = (γ−1) U), perturbed by a few per cent: all gaps |a_i − a_j| stay > 0.2."""
     a = np.asarray(a, dtype=float)
     kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)

@@ -10,7 +10,7 @@ from integrators import protocols as Pr
 from liegauge.constrained_flows import ConstrainedRiemannEllipsoid
 from liegauge.incompressible import IncompressibleRiemannEllipsoid
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_builtin_models_implement_the_protocols():

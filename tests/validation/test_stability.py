@@ -1,7 +1,7 @@
 """Tests of ``liegauge stability`` (validation/stability.py): sampling, ensembles, diagnostics,
 checkpoints and bit-for-bit resume — after an injected interruption and after a real SIGKILL.
 
-The integrator is a fake (tests/test_study_fakes.py: textbook methods on the free rigid body),
+The integrator is a fake (tests/validation/test_study_fakes.py: textbook methods on the free rigid body),
 so these tests exercise the run machinery, not the integrators; the last test runs the real
 ``integrators.solve`` when it is importable.
 """
@@ -22,7 +22,7 @@ from validation import stability as S
 from validation.analysis import invariant_errors
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
+ROOT = os.path.dirname(os.path.dirname(HERE))
 
 
 def _bitwise_equal(a, b):

@@ -260,7 +260,7 @@ def test_solve_takes_the_compiled_path_and_matches_the_python_walk(method, make,
     RKMK's stages) in Python over the same kernels.  Splittings: the same kernel in both, measured
     identical to the bit; RKMK4: the numpy path's exp/dexpinv are numpy's (only the generator is
     shared), measured 4.9e-14 after 1000 steps.  Tolerance 2e-12 relative: RUN_RTOL of
-    tests/test_compiled.py (round-off carried along a trajectory)."""
+    tests/integrators/test_compiled.py (round-off carried along a trajectory)."""
     model = make()
     y0 = off_equilibrium_state(model)
     kw = dict(h=0.02, method=method, order=order, save_every=10)

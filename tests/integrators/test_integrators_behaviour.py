@@ -431,3 +431,15 @@ def test_a_model_refusing_a_state_mid_run_is_a_status_not_an_exception():
     # an adaptive method treats a refused trial stage as a rejected step and gets through
     ad = itg.solve(model, y0, 0.5, method="RKMK45", rtol=1e-8, atol=1e-10)
     assert ad.success and ad.stats["rejected"] > 0
+
+
+def test_chart_guard_says_when_the_step_size_and_not_the_chart_is_the_limit():
+    """A fast-spinning figure far from a_i = a_j with a coarse fixed step: the guard stops it, and
+    its message blames the step size (with the h that would do), not a chart singularity."""
+    P = lg.potentials
+    model = lg.RiemannEllipsoid(potential=P.Harmonic(1.0) + P.Polytrope(0.5, 5 / 3))
+    y0 = model.state(a=(1.3, 1.0, 0.7), omega=(0.0, 0.0, 20.0))
+    for compiled in (True, False):
+        sol = itg.solve(model, y0, 1.0, h=0.05, method="Strang", compiled=compiled)
+        assert sol.status is Status.CHART_SINGULAR
+        assert "step too large" in sol.message and "the step size is the limit, not the chart" in sol.message

@@ -2,7 +2,7 @@
 errors, planning errors, an end-to-end study on fakes (outputs, orders, contrasts, failures),
 resume after an interruption, and the refusal to mix studies in one folder.
 
-The fakes (tests/test_study_fakes.py) are textbook methods with known orders and invariant
+The fakes (tests/validation/test_study_fakes.py) are textbook methods with known orders and invariant
 behaviour, so the expected values below come from textbooks, not from the study's own output.
 The last tests run the real integrators, cases and references when they are importable.
 """
