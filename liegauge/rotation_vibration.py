@@ -40,8 +40,9 @@ class RotationVibration(VibratingModel):
         # Default part order of H = K + V + h1 + h2 + h3, V last: V and every h_k act at fixed a and
         # kick p by amounts that do not read p (V reads neither L nor C), so V commutes with each h_k
         # and any splitting over (K, h1, h2, h3, V) is the same map as over (K, V, h1, h2, h3) in exact
-        # arithmetic, with one ∂V/∂a per Strang step instead of two (measured 1.9× faster per step
-        # for harmonic + polytrope: two fractional powers fewer; tests/liegauge/test_models.py checks the maps agree)
+        # arithmetic, with one ∂V/∂a per Strang step instead of two: 1426 vs 2216 ns per step through
+        # solve() for self-gravity + polytrope, the same within noise for harmonic (595 vs 580 ns),
+        # where h3 evaluated twice costs what V saves (tests/liegauge/test_models.py checks the maps agree)
         self.splitting = ("K", "h1", "h2", "h3", "V")
 
     def inertia(self, a):

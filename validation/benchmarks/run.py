@@ -412,7 +412,7 @@ def build(args):
 
         return fn
 
-    riem_label = "Riemann ellipsoid (harmonic), Strang (K V h1 h2 h3)"
+    riem_label = f"Riemann ellipsoid (harmonic), Strang ({' '.join(riem.splitting)})"
     M = [
         Measure("rigid_strang", f"rigid body, Strang (h1 h2 h3), compiled executor, h = {h_rigid:g}",
                 split(kb, pb, cb, yb, h_rigid, n_rb)),
@@ -432,6 +432,22 @@ def build(args):
                 numpy_walk(body, yb, h_rigid, max(50, int(1000 * scale)))),
         Measure("riem_numpy", "Riemann ellipsoid, Strang, numpy sub-flows (1 state)",
                 numpy_walk(riem, yr, h_riem, max(20, int(300 * scale)))),
+    ]
+    # issue 10: the expensive potentials and methods against the harmonic Strang step, all through solve()
+    # (default part order K h1 h2 h3 V), over the same span and states
+    P_ = lg.potentials
+    sg = lg.RiemannEllipsoid(potential=P_.SelfGravity(1.0) + P_.Polytrope(0.6, 4 / 3))
+    ysg = sg.pack(**{k: v for k, v in riem.unpack(yr).items()})
+    n_sg = int(20_000 * scale)
+    M += [
+        Measure("sg_solve", f"Riemann ellipsoid (self-gravity + polytrope), Strang, through solve(), h = {h_riem:g}",
+                via_solve(sg, ysg, h_riem, n_sg, "Strang")),
+        Measure("harm_solve_short", f"Riemann ellipsoid (harmonic), Strang, through solve(), h = {h_riem:g}",
+                via_solve(riem, yr, h_riem, n_sg, "Strang")),
+        Measure("riem_cf4", "Riemann ellipsoid (harmonic), CF4, through solve()",
+                via_solve(riem, yr, h_riem, n_sg, "CF4")),
+        Measure("riem_rkmk4_solve", "Riemann ellipsoid (harmonic), RKMK4, through solve()",
+                via_solve(riem, yr, h_riem, n_sg, "RKMK4")),
     ]
     M += driver_measures(scale, body, yb, riem, yr, h_rigid, via_solve)
     threads = numba.config.NUMBA_NUM_THREADS
@@ -637,6 +653,12 @@ def report(M, info, args):
                 f"{q:.2f}× (best-of: {best_ratio(by[k1], by[k2]):.2f}×)", "≥ 1.7×", q >= 1.7)
     else:
         row("ensemble 2 threads vs 1", "n/a (numba sees 1 core)", "≥ 1.7×")
+    for key in ("sg_solve", "harm_solve_short", "riem_cf4", "riem_rkmk4_solve"):
+        row(by[key].label, fmt_ns(by[key].median) + "/step")
+    q = paired_ratio(by["sg_solve"], by["harm_solve_short"])
+    row("self-gravity + polytrope / harmonic Strang step (Carlson R_F, R_D in the kernel)", f"{q:.2f}×", "≤ 4×", q <= 4)
+    q = paired_ratio(by["riem_cf4"], by["riem_rkmk4_solve"])
+    row("CF4 / RKMK4 per step, Riemann ellipsoid", f"{q:.2f}×", "≤ 3×", q <= 3)
     npb, npr = by["rigid_numpy"], by["riem_numpy"]
     row(npb.label, fmt_ns(npb.median) + "/step", "issue: ≈ 26 µs")
     row("compiled speed-up over numpy, rigid body Strang", f"{npb.median / rs.median:.0f}×")
