@@ -528,8 +528,11 @@ def _specialise(template, kern, parallel=False, walk=None):
     fn.__qualname__ = f"{template.__name__}{flavour}__{safe}_{_fingerprint(kern)}"
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
+    # kernel sets recompiled with a user's functions (numba Custom potentials) are never cached on
+    # disk: their names are not keys of the user's code, and another process could load them
+    cache = bool(getattr(kern, "cacheable", True))
     try:
-        ex = njit(parallel=parallel, error_model="numpy", cache=True)(fn)
+        ex = njit(parallel=parallel, error_model="numpy", cache=cache)(fn)
     except Exception:  # pragma: no cover - an unwritable cache directory only costs compile time
         ex = njit(parallel=parallel, error_model="numpy")(fn)
     _EXECUTORS[key] = ex

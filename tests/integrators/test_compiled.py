@@ -646,6 +646,11 @@ def test_numba_custom_potential_runs_compiled_and_matches_the_builtin_it_restate
     y0 = user.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
     assert_close(user.energy(y0), builtin.energy(y0), KERNEL_RTOL, "energy")
     assert_close(user.generator(y0), builtin.generator(y0), KERNEL_RTOL, "generator")
+    # the user's copies are never cached on disk (another process could load them under the same name)
+    kern = user.kernels
+    assert not kern.set.cacheable
+    for walk in ("splitting", "rkmk"):
+        assert type(C.executor(kern, walk, False)._cache).__name__ == "NullCache"
     for method in ("Strang", "RKMK4"):
         a = itg.solve(user, y0, 0.5, h=0.01, method=method)  # (near a1 = a2 at t ≈ 0.56: the guard stops it)
         b = itg.solve(builtin, y0, 0.5, h=0.01, method=method)

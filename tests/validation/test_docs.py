@@ -14,3 +14,18 @@ def test_method_table_lists_every_method():
     table = docs.method_table()
     for name in integrators.METHODS:
         assert f"| `{name}` |" in table
+
+
+def _python_blocks():
+    import re
+
+    return re.findall(r"```python\n(.*?)```", docs.README.read_text(), re.S)
+
+
+def test_readme_python_blocks_run_as_written():
+    """Every ```python block of the README runs on its own, in a fresh namespace (a newcomer copies
+    one block at a time)."""
+    blocks = _python_blocks()
+    assert len(blocks) >= 5
+    for i, block in enumerate(blocks):
+        exec(compile(block, f"README python block {i}", "exec"), {})
