@@ -37,8 +37,6 @@ are NaN and the states saved before are kept (``solve`` turns this into ``status
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import time
 import types
 from dataclasses import dataclass
@@ -48,6 +46,8 @@ import numpy as np
 from numba import njit, prange
 
 from . import runs as R
+from ._kernel_cache import fingerprint as _fingerprint
+from .compiled_adaptive import CHART, DONE, MAX_STEPS, UNDERFLOW, run_adaptive_rkmk
 from .solution import Status
 from .cartesian import CartesianPlanStepper
 from .splitting import PlanStepper
@@ -480,25 +480,6 @@ def _chart_check_template(y, params, h, prev, guard, ginfo, b):
     return 0, gap
 
 
-def _fingerprint(kern):
-    """Hash of the source files that define the kernels (see the comment above ``_SUBFLOW``)."""
-    h = hashlib.sha256()
-    files = set()
-    for f in (kern.subflow, kern.generator, kern.exp_act, kern.stage_act, kern.dexpinv, kern.chart_monitor):
-        if f is None:
-            continue
-        py = getattr(f, "py_func", f)
-        files.add(inspect.getsourcefile(py) or "")
-        h.update(py.__qualname__.encode())
-    for path in sorted(files):
-        try:
-            with open(path, "rb") as fh:
-                h.update(fh.read())
-        except OSError:
-            h.update(path.encode())
-    return h.hexdigest()[:12]
-
-
 _WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
           "expprod": _walk_expprod_template, "rk": _walk_rk_template}
 
@@ -902,8 +883,6 @@ def _adaptive_fast_path(problem):
     """``integrators.solve`` for RKMK45 on a model with kernels: ``compiled_adaptive`` runs
     ``solver._run_adaptive_loop``'s algorithm (same controller, saves, ``max_steps``, chart limit)
     compiled; this turns its exit into the same statuses and messages."""
-    from .compiled_adaptive import CHART, DONE, MAX_STEPS, UNDERFLOW, run_adaptive_rkmk
-
     meth, model, stepper = problem["method"], problem["model"], problem["stepper"]
     kern = getattr(model, "kernels", None)
     guard = R.step_guard(model, fixed_step=False)

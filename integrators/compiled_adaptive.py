@@ -16,13 +16,13 @@ however many steps the run takes, and the Python side only concatenates the chun
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import types
 
 import numpy as np
 from numba import njit
+
+from ._kernel_cache import fingerprint as _fingerprint
 
 __all__ = ["run_adaptive_rkmk", "CHUNK_SAVES"]
 
@@ -192,25 +192,6 @@ def _adaptive_template(A, bw, db, order, fsal, Y, F, params, st, stops, t_end, h
 
 
 _EXECUTORS = {}
-
-
-def _fingerprint(kern):
-    """Hash of the kernels' source files (numba's cache only watches this file)."""
-    hsh = hashlib.sha256()
-    files = set()
-    for fn in (kern.generator, kern.exp_act, kern.stage_act, kern.dexpinv, kern.chart_monitor):
-        if fn is None:
-            continue
-        py = getattr(fn, "py_func", fn)
-        files.add(inspect.getsourcefile(py) or "")
-        hsh.update(py.__qualname__.encode())
-    for path in sorted(files):
-        try:
-            with open(path, "rb") as fh:
-                hsh.update(fh.read())
-        except OSError:
-            hsh.update(path.encode())
-    return hsh.hexdigest()[:12]
 
 
 def _executor(kern):
