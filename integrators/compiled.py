@@ -157,6 +157,10 @@ def _last_save(st_n, st_save, save_every, save0, g):
     return best_step, best_slot
 
 
+# The four walks below share their outer loop (stretches, guard, saves) on purpose: folded into one
+# walk calling a per-method step with its scratch, the rigid-body Strang step went from 128 to
+# 234 ns (the fused-sub-flow fraction kept in a scratch array instead of a local, and every store
+# into y then forcing the loop's numbers to be reloaded).  Keep each loop's state in locals.
 def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
                              save_last, write, merge, guard, out, isave, prev, ginfo, b):
     """Walk the plan (mi = part indices, mf = fractions of h) over grid steps g_from+1 .. g_to,
