@@ -1099,6 +1099,13 @@ def rigid_rhs(y, params, out):
     """ẏ of the flat state (``RigidBody.rhs``): the generator ω = L/I acting infinitesimally,
     Ṙ = hat(ω) R, L̇ = hat(ω) L = −ω × L (``Eq.(rigidrotation)``).  ``out`` must not be ``y``."""
     rigid_generator(y, params, out)  # ω in out[0:3], overwritten last
+    rigid_infinitesimal(y, out)
+
+
+@_jit
+def rigid_infinitesimal(y, out):
+    """out ← the action of the algebra element f = out[0:3] on y: d/dτ exp(τ f)·y at τ = 0
+    (Ṙ = hat(ω) R, L̇ = hat(ω) L); f is read before it is overwritten."""
     w0, w1, w2 = out[0], out[1], out[2]
     _hat_vec(w0, w1, w2, y, 9, out)
     _hat_mat(w0, w1, w2, y, 0, out)
@@ -1110,6 +1117,13 @@ def riemann_rhs(y, params, out):
     generator f = (ω, λ, ȧ, ṗ) acting infinitesimally, Ṙ = hat(ω) R, Ṡ = hat(λ) S, L̇ = −ω × L,
     Ċ = −λ × C, and (ȧ, ṗ) the translation part.  ``out`` must not be ``y``."""
     riemann_generator(y, params, out)  # f in out[0:12]; each block is read before it is overwritten
+    riemann_infinitesimal(y, out)
+
+
+@_jit
+def riemann_infinitesimal(y, out):
+    """out ← the action of f = out[0:12] = (ω, λ, ȧ, ṗ) on y, d/dτ exp(τ f)·y at τ = 0: Ṙ = hat(ω) R,
+    Ṡ = hat(λ) S, L̇ = −ω × L, Ċ = −λ × C and (ȧ, ṗ) (``Eq.(riemannrotation)``)."""
     w0, w1, w2 = out[0], out[1], out[2]
     l0, l1, l2 = out[3], out[4], out[5]
     for q in range(6):
@@ -1125,6 +1139,12 @@ def rotvib_rhs(y, params, out):
     """ẏ of the flat state (``RotationVibration.rhs``): f = (ω, ȧ, ṗ) acting infinitesimally,
     Ṙ = hat(ω) R, L̇ = −ω × L, and (ȧ, ṗ).  ``out`` must not be ``y``."""
     rotvib_generator(y, params, out)  # f in out[0:9]
+    rotvib_infinitesimal(y, out)
+
+
+@_jit
+def rotvib_infinitesimal(y, out):
+    """out ← the action of f = out[0:9] = (ω, ȧ, ṗ) on y: Ṙ = hat(ω) R, L̇ = −ω × L and (ȧ, ṗ)."""
     w0, w1, w2 = out[0], out[1], out[2]
     for q in range(6):
         out[9 + q] = out[3 + q]  # (ȧ, ṗ) -> y blocks a, p (sources 3..8 lie below the targets 9..14)
@@ -1158,6 +1178,29 @@ def _with_rhs(kset, rhs, rhs_batch):
 RIGID_BODY = _with_rhs(RIGID_BODY, rigid_rhs, rigid_rhs_batch)
 RIEMANN = _with_rhs(RIEMANN, riemann_rhs, riemann_rhs_batch)
 ROTATION_VIBRATION = _with_rhs(ROTATION_VIBRATION, rotvib_rhs, rotvib_rhs_batch)
+
+
+def _map_infinitesimal_template(Y, out):
+    for r in range(Y.shape[0]):
+        _F(Y[r], out[r])
+
+
+_INFINITESIMAL = {"RigidBody": rigid_infinitesimal, "RiemannEllipsoid": riemann_infinitesimal,
+                  "RotationVibration": rotvib_infinitesimal}
+
+
+def rhs_from_generator(kset, f, y):
+    """ẏ = the action of the algebra elements f (..., dim) on the states y (..., n_state): the flat
+    vector field of a model whose generator is f (the kernel ``*_infinitesimal`` of ``kset``'s model;
+    subclasses that change the generator, e.g. the incompressible model's pressure force, keep it)."""
+    y = np.asarray(y, dtype=np.float64)
+    batch = y.shape[:-1]
+    Y = np.ascontiguousarray(y.reshape(-1, kset.n_state))
+    out = np.zeros_like(Y)
+    out[:, : kset.dim] = np.asarray(f, dtype=np.float64).reshape(-1, kset.dim)
+    name = kset.name.split("+")[0]
+    _mapped(_map_infinitesimal_template, _INFINITESIMAL[name])(Y, out)
+    return out.reshape(batch + (kset.n_state,))
 
 
 def evaluate_rhs(kern, y):

@@ -215,23 +215,15 @@ class RiemannEllipsoid(VibratingModel):
         )
 
     def rhs(self, t, y):
-        """Flattened chart ODE (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``) for classical methods;
-        evaluated by the compiled kernel ``liegauge.kernels.riemann_rhs`` when the model has kernels."""
+        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
+        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
+        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
+        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
         fast = self._compiled_rhs(y)
         if fast is not None:
             return fast
-        f = self.generator(y)
-        w, l = f[..., 0:3], f[..., 3:6]
-        return self.pack(
-            R=SO3.hat(w) @ self.R(y),
-            S=SO3.hat(l) @ self.S(y),
-            a=f[..., 6:9],
-            p=f[..., 9:12],
-            L=-np.cross(w, self.L(y)),
-            C=-np.cross(l, self.C(y)),
-        )
+        return _kern.rhs_from_generator(_kern.RIEMANN, self.generator(y), y)
 
-    # -- exact sub-flows of H = K + V + h1 + h2 + h3 (SPEC §6) --------------------------
     def _axis_flow_parts(self, y, k, tau):
         """For the exact flow of h_k over time τ at fixed a: the rotations Q1 = exp(τ ω_k e_k) of
         (R, L) and Q2 = exp(τ λ_k e_k) of (S, C), with ω_k = ∂h_k/∂L_k and λ_k = −∂h_k/∂C_k, and the

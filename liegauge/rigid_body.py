@@ -103,16 +103,14 @@ class RigidBody(Model):
 
     # -- vector fields -------------------------------------------------------------------
     def rhs(self, t, y):
-        """Flattened ODE: ``Ṙ = hat(ω) R``, ``L̇ = -ω × L`` (``Eq.(rigidrotation)``); evaluated
-        by the compiled kernel ``liegauge.kernels.rigid_rhs`` when the model has kernels."""
+        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
+        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
+        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
+        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
         fast = self._compiled_rhs(y)
         if fast is not None:
             return fast
-        R, L = self.R(y), self.L(y)
-        w = L / self.inertia
-        dR = SO3.hat(w) @ R
-        dL = -np.cross(w, L)
-        return self.pack(R=dR, L=dL)
+        return _kern.rhs_from_generator(_kern.RIGID_BODY, self.generator(y), y)
 
     def generator(self, y):
         """Lie-algebra form: ẏ = ω(y)·y with SO(3) acting by ``Q·(R, L) = (Q R, Q L)``."""

@@ -99,14 +99,14 @@ class RotationVibration(VibratingModel):
         )
 
     def rhs(self, t, y):
-        """Flattened ODE Ṙ = hat(ω) R, ȧ = p/m, ṗ = −∂H/∂a, L̇ = −ω × L; evaluated by the compiled
-        kernel ``liegauge.kernels.rotvib_rhs`` when the model has kernels."""
+        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
+        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
+        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
+        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
         fast = self._compiled_rhs(y)
         if fast is not None:
             return fast
-        f = self.generator(y)
-        w = f[..., 0:3]
-        return self.pack(R=SO3.hat(w) @ self.R(y), a=f[..., 3:6], p=f[..., 6:9], L=-np.cross(w, self.L(y)))
+        return _kern.rhs_from_generator(_kern.ROTATION_VIBRATION, self.generator(y), y)
 
     def _make_axis_flow(self, k):
         def flow(y, tau):
