@@ -61,6 +61,7 @@ from .kernels import (
     riemann_energy,
     riemann_exp_act,
     riemann_generator,
+    riemann_infinitesimal,
     riemann_stage_act,
     riemann_subflow,
 )
@@ -269,14 +270,29 @@ def incompressible_generator(y, params, out):
     _add_constraint_force(y, params[0], out)
 
 
+@_jit
+def incompressible_rhs(y, params, out):
+    """ẏ of the flat state with the constraint force: ``incompressible_generator`` acting
+    infinitesimally (``kernels.riemann_infinitesimal``), for the classical methods."""
+    incompressible_generator(y, params, out)
+    riemann_infinitesimal(y, out)
+
+
+@_jit
+def incompressible_rhs_batch(Y, params, out):
+    for b in range(Y.shape[0]):
+        incompressible_rhs(Y[b], params, out[b])
+
+
 #: the compiled kernels of ConstrainedRiemannEllipsoid (sub-flows and, for RKMK, the generator)
 CONSTRAINED = KernelSet("ConstrainedRiemannEllipsoid", constrained_subflow, incompressible_generator,
                         riemann_exp_act, riemann_dexpinv, riemann_energy, 30, 12, ("K", "V", "h1", "h2", "h3"),
-                        riemann_stage_act, riemann_chart_monitor, True)
-#: IncompressibleRiemannEllipsoid has no sub-flows (its ``subflows`` is empty): RKMK only
+                        riemann_stage_act, riemann_chart_monitor, True, rhs=incompressible_rhs,
+                        rhs_batch=incompressible_rhs_batch)
+#: IncompressibleRiemannEllipsoid has no sub-flows (its ``subflows`` is empty): Lie-group and classical methods
 INCOMPRESSIBLE = KernelSet("IncompressibleRiemannEllipsoid", None, incompressible_generator, riemann_exp_act,
                            riemann_dexpinv, riemann_energy, 30, 12, (), riemann_stage_act, riemann_chart_monitor,
-                           True)
+                           True, rhs=incompressible_rhs, rhs_batch=incompressible_rhs_batch)
 
 
 # -- batch wrappers: what the numpy-facing methods of the models call ------------------------------

@@ -418,3 +418,19 @@ def test_potential_kick_commutes_with_the_axis_flows():
     two = integrators.solve(model, y0, 2.0, h=0.02, method="Strang")
     assert "fast_path" in one.stats and "fast_path" in two.stats
     assert np.max(np.abs(one.states - two.states)) <= 1e-13
+
+
+@pytest.mark.parametrize("method", ["RK4", "CF4", "CG3", "RKMK4", "RKMK45"])
+def test_incompressible_model_runs_every_lie_and_classical_method_compiled(method):
+    """The incompressible Jacobi ellipsoid (self-gravity, the closed-form pressure) on the compiled
+    path for the Lie-group and classical methods, against the numpy path over t = 5: fixed steps
+    to 2e-12 (RUN_RTOL of tests/integrators/test_compiled.py: round-off along the run); RKMK45 at
+    the same times (save_at) to 1e-9 (its steps shift by round-off in the error norm, rtol 1e-10)."""
+    model = lg.IncompressibleRiemannEllipsoid(potential=lg.potentials.SelfGravity(1.0))
+    y0 = off_equilibrium_state(model)
+    kw = dict(rtol=1e-10, atol=1e-12, save_at=np.linspace(0, 5, 6)) if method == "RKMK45" else dict(h=0.05)
+    a = integrators.solve(model, y0, 5.0, method=method, **kw)
+    b = integrators.solve(model, y0, 5.0, method=method, compiled=False, **kw)
+    assert a.success and b.success and "fast_path" in a.stats and "fast_path" not in b.stats
+    tol = 1e-9 if method == "RKMK45" else 2e-12
+    assert np.max(np.abs(a.states - b.states)) <= tol * max(1.0, np.max(np.abs(b.states)))
