@@ -849,7 +849,7 @@ def solve_fast_path(problem):
     Y = np.ascontiguousarray(y0.reshape(-1, n_state))
     every = grid.save_every if grid.save_at is None else 0
     out, fail, code, last, _gp, ginfo, jf = execute(
-        kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, False,
+        kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, n_done == grid.total,
         mergeable and not guarded, guard, None, True)
     if jf < 0:
         done, n_keep, Y_end = n_done, n_out, last

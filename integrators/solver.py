@@ -149,7 +149,8 @@ class FixedGrid:
     """The time grid of a fixed-step run, described by stretches and never materialised.
 
     Without ``save_at``: one stretch [t0, t_end] of steps t0 + k h; grid point g is saved when
-    g % save_every == 0, so ``len(t) == n_steps // save_every + 1``.  With ``save_at``: the run
+    g % save_every == 0, and the final point t_end always, so ``len(t) == n_steps // save_every + 1``,
+    plus one when save_every does not divide n_steps.  With ``save_at``: the run
     steps with h from one save time to the next (stretches between the sorted marks
     {t0, t_end, save_at}), shortening the last step of each stretch to land on it exactly, and
     saves the stretch ends that are save times.  Stretch s has ``st_n[s]`` steps, of size
@@ -200,9 +201,9 @@ class FixedGrid:
         return float(self.a[s] + (g - (int(self.cum[s - 1]) if s else 0)) * self.h)
 
     def n_saved(self, g):
-        """Number of saved grid points among 0..g."""
+        """Number of saved grid points among 0..g (the final point t_end is always one)."""
         if self.save_at is None:
-            return g // self.save_every + 1
+            return g // self.save_every + 1 + int(g == self.total and self.total % self.save_every != 0)
         return int(self.save0) + int(np.count_nonzero(self.st_save[: np.searchsorted(self.cum, g, side="right")]))
 
     def saved_times(self, g):
@@ -214,6 +215,8 @@ class FixedGrid:
             t += self.t0
             if last == self.total:
                 t[-1] = self.t_end
+            elif g == self.total:  # the final time is always saved (as scipy and diffrax do)
+                t = np.append(t, self.t_end)
             return t
         ends = self.b[: np.searchsorted(self.cum, g, side="right")]
         ends = ends[self.st_save[: len(ends)] != 0]
@@ -235,6 +238,7 @@ def fixed_grid(t0, t_end, h, save_every, save_at):
     starts, steps, times = np.concatenate(starts), np.concatenate(steps), np.concatenate(times)
     if save_at is None:
         save = np.arange(len(times)) % save_every == 0
+        save[-1] = True  # the final time is always saved
     else:
         save = np.isin(times, save_at)
     return starts, steps, times, save
@@ -430,7 +434,8 @@ def solve(
     Fixed-step methods take ``h``; adaptive ones (RKMK45, DOP853, RK45) take ``rtol`` and
     ``atol`` (default 1e-6 and 1e-9 if neither is given; ``h``, if given too, is the first trial
     step).  ``save_every=k`` keeps every k-th step (fixed: grid points k = 0, k, 2k, …, so
-    ``len(t) == n_steps // k + 1``; adaptive: t0, every k-th accepted step and the final time);
+    ``len(t) == n_steps // k + 1``, and t_end is always saved too (as in scipy and diffrax);
+    adaptive: t0, every k-th accepted step and the final time);
     ``save_at`` keeps exactly the given times (fixed and RKMK45 steps are shortened to land on
     them; scipy methods use dense output).  ``order`` is the order of the sub-flows for
     splitting methods (e.g. ``("h1", "h3", "h2")``, Fassò 2003).  ``max_step`` caps the step of
@@ -544,7 +549,7 @@ def _run_fixed_loop(problem):
                 break
             y = y_new
             g += 1
-            if (every and g % every == 0) or (flag and k == n - 1):
+            if (every and (g % every == 0 or g == grid.total)) or (flag and k == n - 1):
                 Y[i] = y
                 i += 1
         if status is not Status.SUCCESS or g >= max_steps:

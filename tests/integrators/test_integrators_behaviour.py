@@ -199,10 +199,13 @@ def test_fixed_step_grid_includes_t0_and_t_end(body, y_body):
     assert sol.status is Status.SUCCESS and sol.success and sol.stats["steps"] == 10
     assert np.array_equal(sol.states[0], y_body) and np.array_equal(sol.states[-1], sol.y_final)
     assert set(sol.stats) >= {"steps", "rejected", "wall_time", "method"} and sol.method == "RKMK4"
-    sol3 = itg.solve(body, y_body, 1.0, h=0.1, method="RKMK4", save_every=3)
-    assert len(sol3.t) == 10 // 3 + 1 and np.allclose(sol3.t, [0, 0.3, 0.6, 0.9])
-    assert np.array_equal(sol3.states, sol.states[[0, 3, 6, 9]])
-    assert sol3.t_final == 1.0 and np.array_equal(sol3.y_final, sol.y_final)  # final state kept apart
+    # save_every that does not divide the steps: every 3rd point and the final time (scipy, diffrax)
+    for compiled in (True, False):
+        sol3 = itg.solve(body, y_body, 1.0, h=0.1, method="RKMK4", save_every=3, compiled=compiled)
+        assert len(sol3.t) == 10 // 3 + 2 and np.allclose(sol3.t, [0, 0.3, 0.6, 0.9, 1.0]) and sol3.t[-1] == 1.0
+        # (the numpy path agrees with the compiled one to round-off: RUN_RTOL of test_compiled)
+        np.testing.assert_allclose(sol3.states, sol.states[[0, 3, 6, 9, 10]], rtol=0, atol=0 if compiled else 2e-12)
+        assert sol3.t_final == 1.0 and np.allclose(sol3.y_final, sol.y_final, rtol=0, atol=0 if compiled else 2e-12)
 
 
 def test_non_multiple_span_takes_a_shorter_last_step(body, y_body):
