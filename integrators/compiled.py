@@ -859,7 +859,8 @@ def solve_fast_path(problem):
                        f"t_end = {problem['t_end']:g}")
         else:
             status = Status.SUCCESS
-            message = f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
+            message = (f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
+                       + R.short_last_step(grid))
     else:
         # the earliest failing step across the ensemble; at equal steps the guard (before the
         # step) comes before the NaN check (after it), as in solver._run_fixed

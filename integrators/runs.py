@@ -89,3 +89,7 @@ def initial_step(model, y0, t0, t_end, order, rtol, atol):
     return min(100 * h0, h1, t_end - t0)
 
 
+def short_last_step(grid):
+    """The message's note on a shortened last step (h longer than the span, or not dividing it)."""
+    hl = float(grid.st_hl[-1])
+    return "" if hl == grid.h else f" (the last step shortened to {hl:.10g})"

@@ -18,7 +18,7 @@ from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
-from .runs import RUN_ERRORS, finish, initial_step, status_of, step_guard
+from .runs import RUN_ERRORS, finish, initial_step, short_last_step, status_of, step_guard
 from .solution import Status
 from .splitting import (
     BLANESMOAN4,
@@ -559,7 +559,7 @@ def _run_fixed_loop(problem):
             status = Status.MAX_STEPS
             message = f"max_steps = {max_steps} reached at t = {grid.time(g):.10g} before t_end = {problem['t_end']:g}"
         else:
-            message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}"
+            message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}" + short_last_step(grid)
     return finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
 
 

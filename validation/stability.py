@@ -346,6 +346,11 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
     M = params.ensemble
 
     exists = os.path.exists(out)
+    if resume and force:
+        raise StabilityError(
+            "--force and --resume contradict each other: --resume continues the run in --out from its last "
+            "checkpoint, --force starts it again (discarding that checkpoint); pass one of them"
+        )
     if exists and not (resume or force):
         raise StabilityError(f"{out} exists; pass --resume to continue that run or --force to start it again")
     if resume and not exists:

@@ -446,3 +446,11 @@ def test_chart_guard_says_when_the_step_size_and_not_the_chart_is_the_limit():
         sol = itg.solve(model, y0, 1.0, h=0.05, method="Strang", compiled=compiled)
         assert sol.status is Status.CHART_SINGULAR
         assert "step too large" in sol.message and "the step size is the limit, not the chart" in sol.message
+
+
+def test_a_step_longer_than_the_span_is_reported_as_taken(body, y_body):
+    """h = 5 over a span of 1: one step of 1 is taken, and the message says so (both paths)."""
+    for compiled in (True, False):
+        sol = itg.solve(body, y_body, 1.0, h=5.0, method="Strang", compiled=compiled)
+        assert sol.success and sol.stats["steps"] == 1 and sol.t[-1] == 1.0
+        assert "the last step shortened to 1" in sol.message

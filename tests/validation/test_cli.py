@@ -22,3 +22,10 @@ def test_demo_runs_and_conserves(capsys):
     rows = re.findall(r"^(energy|casimir_L|casimir_C|L_lab|kelvin)\s.*\s(\d\.\d+e[-+]\d+)\s*$", out, flags=re.M)
     changes = [float(v) for _, v in rows]
     assert len(changes) == 5 and max(changes) < 1e-9
+
+
+@pytest.mark.parametrize("bad", ["-1", "0", "nan", "inf"])
+def test_demo_refuses_a_t_end_it_cannot_run(bad, capsys):
+    """--t-end must be finite and after t = 0 (backward or NaN runs are refused with the argument named)."""
+    with pytest.raises(SystemExit, match="--t-end must be a finite number > 0"):
+        cli.main(["demo", "--t-end", bad])

@@ -179,6 +179,10 @@ def test_bad_input_is_refused_with_the_valid_names(tmp_path):
     S.run_stability(p, tmp_path / "a.h5", backend=b, progress=False, plot=False)
     with pytest.raises(S.StabilityError, match="exists; pass --resume"):
         S.run_stability(p, tmp_path / "a.h5", backend=b, progress=False)
+    before = (tmp_path / "a.h5").read_bytes()
+    with pytest.raises(S.StabilityError, match="--force and --resume contradict each other"):
+        S.run_stability(p, tmp_path / "a.h5", resume=True, force=True, backend=b, progress=False)
+    assert (tmp_path / "a.h5").read_bytes() == before  # the checkpoint is kept
     other = S.RunParams("rigid", "FStrang", 0.05, 20, checkpoint_every=5)
     with pytest.raises(S.StabilityError, match=r"was run with h = 0.1, not 0.05"):
         S.run_stability(other, tmp_path / "a.h5", resume=True, backend=b, progress=False)
