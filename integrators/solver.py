@@ -689,6 +689,8 @@ def _run_scipy(problem):
     members = y0.reshape(-1, y0.shape[-1])
     results = []
     fun = _flat_rhs(model)
+    #: what evaluates the vector field scipy steps: the compiled kernel, or the model's rhs (stats["rhs"])
+    rhs_kind = "numba" if getattr(getattr(model, "kernels", None), "rhs", None) is not None else "numpy"
     for ym in members:
         solver = cls(
             fun,
@@ -755,7 +757,8 @@ def _run_scipy(problem):
         if status is Status.SUCCESS:
             message = f"reached t_end = {t_end:g} in {steps} steps ({nfev} rhs evaluations)"
         return finish(
-            problem, problem["stepper"], ts, Ys, status, message, steps, None, t_last, y_last, {"nfev": nfev}
+            problem, problem["stepper"], ts, Ys, status, message, steps, None, t_last, y_last,
+            {"nfev": nfev, "rhs": rhs_kind}
         )
     n_common = min(len(r[0]) for r in results)
     ts = results[0][0][:n_common]
@@ -774,4 +777,5 @@ def _run_scipy(problem):
         )
     t_final = min(r[5] for r in results)
     y_final = np.stack([r[6] for r in results]).reshape(y0.shape)
-    return finish(problem, problem["stepper"], ts, Ys, status, message, steps, None, t_final, y_final, {"nfev": nfev})
+    return finish(problem, problem["stepper"], ts, Ys, status, message, steps, None, t_final, y_final,
+                  {"nfev": nfev, "rhs": rhs_kind})

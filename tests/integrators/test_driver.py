@@ -283,3 +283,16 @@ def test_repeated_calls_check_and_use_their_own_y0(monkeypatch):
     c = itg.solve(body, y1, **kwargs)
     assert "fast_path" not in c.stats
     np.testing.assert_array_equal(c.states, ref.states)
+
+
+def test_scipy_methods_say_which_rhs_they_stepped():
+    """DOP853 steps the compiled rhs kernel of a model with kernels (stats['rhs'] == 'numba') and the
+    model's own rhs otherwise (a pure-Python potential: 'numpy')."""
+    body, y0 = _body()
+    assert itg.solve(body, y0, 1.0, method="DOP853", rtol=1e-8, atol=1e-10).stats["rhs"] == "numba"
+    custom = P.Custom(lambda a: 0.5 * np.sum(a * a, axis=-1), lambda a: np.asarray(a, float))
+    model = lg.RiemannEllipsoid(potential=custom + P.Polytrope(0.5, 5 / 3))
+    y = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5))
+    with pytest.warns(lg.kernels.SlowPathWarning):
+        sol = itg.solve(model, y, 0.5, method="DOP853", rtol=1e-8, atol=1e-10)
+    assert sol.success and sol.stats["rhs"] == "numpy"

@@ -288,8 +288,9 @@ def write_report(path, cfg, exps, records, analysis, figures, total_wall, where,
     L += ["## Invariants", "",
           "Largest relative energy error and Casimir error (max of ||L|²−|L₀|²|/|L₀|² and the same for C) over "
           "all the runs of a method on a case (every experiment), the total wall time of those runs, and the code "
-          "that ran them (numba: the compiled fast path of integrators.solve; numpy: its reference "
-          "implementation; heyoka: LLVM-compiled Taylor method) — costs compare what a user gets.", "",
+          "that ran them (numba: the compiled fast path of integrators.solve; numba rhs: scipy's stepper on the "
+          "compiled right-hand side; numpy: the generic implementation; heyoka: LLVM-compiled Taylor method) — "
+          "costs compare what a user gets.", "",
           "| case | method | max energy error | max Casimir error | wall time (s) | failed runs | code |",
           "|---|---|---|---|---|---|---|"]
     for case, ms in analysis["summary"].items():

@@ -254,6 +254,8 @@ def integrate(backend, model, y0, times, method, h=None, tol=None, max_steps=Non
     stats = getattr(sol, "stats", None)
     if isinstance(stats, dict) and stats.get("fast_path"):
         res["implementation"] = str(stats["fast_path"]).split(" ")[0]  # "numba (rigid kernels)" -> "numba"
+    elif isinstance(stats, dict) and stats.get("rhs") == "numba":
+        res["implementation"] = "numba rhs"  # scipy's stepper on the compiled right-hand side
     res["steps"] = _stat(stats, "steps")
     res["rejected"] = _stat(stats, "rejected")
     st = status_name(sol)
