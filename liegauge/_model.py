@@ -195,7 +195,13 @@ class Model:
         kern = self.kernels
         if kern is None or kern.set.rhs is None or np.shape(y)[-1:] != (self.n_state,):
             return None
-        return _kern.evaluate_rhs(kern, y)
+        out = _kern.evaluate_rhs(kern, y)
+        if not np.all(np.isfinite(out)):
+            self._explain_nonfinite(y)
+        return out
+
+    def _explain_nonfinite(self, y):
+        """See ``VibratingModel._explain_nonfinite`` (models without a singular chart: nothing to say)."""
 
     def orthogonality_defect(self, y):
         """max over the frames of ‖RᵗR - I‖_F (SPEC §7)."""
@@ -332,7 +338,10 @@ class VibratingModel(Model):
         python, _, params, kset = self._face()
         self._checked_axes(y)
         e = _kern.batch_energy(kset, y, params)
-        return e + self.V(self.axes(y)) if python else e
+        e = e + self.V(self.axes(y)) if python else e
+        if not np.all(np.isfinite(e)):
+            self._explain_nonfinite(y)
+        return e
 
     def _face_generator(self, y, p_offset):
         """The kernel's generator; ``p_offset``: where ṗ = −∂H/∂a sits in it."""
@@ -341,7 +350,14 @@ class VibratingModel(Model):
         f = _kern.batch_generator(kset, y, params)
         if python:
             f[..., p_offset : p_offset + 3] -= self.dV(self.axes(y))
+        if not np.all(np.isfinite(f)):
+            self._explain_nonfinite(y)
         return f
+
+    def _explain_nonfinite(self, y):
+        """Called when a face evaluated to inf/NaN: a model whose chart is singular somewhere raises
+        its explanation there (``RiemannEllipsoid``: a_i = a_j), instead of returning inf silently.
+        States that are themselves NaN stay NaN (the drivers report them as diverged)."""
 
     def _flow_kinetic(self, y, tau):
         """K = |p|²/2m drifts a: a ↦ a + τ p/m (exact; kernel part 0)."""

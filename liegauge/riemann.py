@@ -179,6 +179,13 @@ class RiemannEllipsoid(VibratingModel):
             "kelvin": self.kelvin(y),
         }
 
+    def _explain_nonfinite(self, y):
+        """H and the velocities are infinite where a_i = a_j (the (L_k − C_k)²/(a_i − a_j)² barrier, SPEC §3):
+        raise the ``ChartSingularError`` that explains it."""
+        a = np.asarray(self.axes(y), dtype=float)
+        if np.all(np.isfinite(a)):
+            self._check_gaps(a, "y[a]")
+
     def step_guard(self, fixed_step):
         """A new chart guard for one run (``integrators.protocols.StepGuard``; ``_chart.ChartGuard``):
         the model's own check before each step, which ``integrators.solve`` asks for."""

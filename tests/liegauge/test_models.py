@@ -258,3 +258,16 @@ def test_default_part_order_puts_V_last_and_is_the_same_method(kind, method):
     assert default.success and old.success and swapped.success
     assert np.max(np.abs(default.states - old.states)) <= 1e-13
     assert np.max(np.abs(default.states - swapped.states)) > 1e-10
+
+
+def test_degenerate_shape_raises_instead_of_returning_inf():
+    """At a_1 = a_2 the chart's energy and velocities are infinite ((L_k − C_k)²/(a_i − a_j)², SPEC §3):
+    energy, generator and rhs raise the ChartSingularError that explains it, not inf/NaN."""
+    model = lg.RiemannEllipsoid(potential=lg.potentials.Harmonic(1.0))
+    y = model.state(a=(1.3, 1.0, 0.7), omega=(0.3, -0.2, 0.5), lam=(0.1, 0.4, -0.2))
+    y[19] = y[18]  # a_2 = a_1
+    for f in (model.energy, model.generator, lambda z: model.rhs(0.0, z)):
+        with pytest.raises(lg.ChartSingularError, match="a_1 = a_2"):
+            f(y)
+    nan = np.full_like(y, np.nan)  # a NaN state stays NaN (the drivers call it diverged)
+    assert np.isnan(model.energy(nan))
