@@ -188,6 +188,20 @@ class Model:
     def _kernel_params(self):  # pragma: no cover - abstract: classes with a _kernel_set define it
         raise NotImplementedError
 
+    #: the kernel set whose infinitesimal action turns ``generator`` into ``rhs`` (the base model's;
+    #: subclasses that change the generator keep it)
+    _action_set = None
+
+    def rhs(self, t, y):
+        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
+        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
+        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
+        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
+        fast = self._compiled_rhs(y)
+        if fast is not None:
+            return fast
+        return _kern.rhs_from_generator(type(self)._action_set, self.generator(y), y)
+
     def _compiled_rhs(self, y):
         """ẏ from the compiled rhs kernel (``liegauge.kernels``: the generator kernel acting
         infinitesimally), or None when the model has none or ``y`` is not a state of it (the

@@ -63,6 +63,7 @@ class RiemannEllipsoid(VibratingModel):
     n_state = 30
     frames = ("R", "S")
     _kernel_set = _kern.RIEMANN
+    _action_set = _kern.RIEMANN
     _kernel_methods = ("energy", "kinetic", "omega", "lam", "dH_da", "generator", "exp_act", "rhs", "V", "dV",
                        "min_gap", "_flow_kinetic", "_flow_potential", "_make_axis_flow")
     #: relative gap below which the chart is refused as degenerate (``liegauge._chart.DEGENERATE_TOL``)
@@ -220,16 +221,6 @@ class RiemannEllipsoid(VibratingModel):
             L=rotate_vec(Q1, self.L(y)),
             C=rotate_vec(Q2, self.C(y)),
         )
-
-    def rhs(self, t, y):
-        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
-        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
-        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
-        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
-        fast = self._compiled_rhs(y)
-        if fast is not None:
-            return fast
-        return _kern.rhs_from_generator(_kern.RIEMANN, self.generator(y), y)
 
     def _axis_flow_parts(self, y, k, tau):
         """For the exact flow of h_k over time τ at fixed a: the rotations Q1 = exp(τ ω_k e_k) of

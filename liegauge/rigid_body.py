@@ -34,6 +34,7 @@ class RigidBody(Model):
     n_state = 12
     frames = ("R",)
     _kernel_set = _kern.RIGID_BODY
+    _action_set = _kern.RIGID_BODY
     _kernel_methods = ("energy", "omega", "generator", "act", "exp_act", "rhs", "_make_axis_flow")
 
     def _kernel_params(self):
@@ -102,16 +103,6 @@ class RigidBody(Model):
         return {"energy": self.energy(y), "casimir_L": self.casimir(y), "L_lab": self.L_lab(y)}
 
     # -- vector fields -------------------------------------------------------------------
-    def rhs(self, t, y):
-        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
-        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
-        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
-        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
-        fast = self._compiled_rhs(y)
-        if fast is not None:
-            return fast
-        return _kern.rhs_from_generator(_kern.RIGID_BODY, self.generator(y), y)
-
     def generator(self, y):
         """Lie-algebra form: ẏ = ω(y)·y with SO(3) acting by ``Q·(R, L) = (Q R, Q L)``."""
         return self.omega(y)

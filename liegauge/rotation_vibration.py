@@ -28,6 +28,7 @@ class RotationVibration(VibratingModel):
     n_state = 18
     frames = ("R",)
     _kernel_set = _kern.ROTATION_VIBRATION
+    _action_set = _kern.ROTATION_VIBRATION
     _kernel_methods = ("energy", "kinetic", "omega", "dH_da", "generator", "act", "exp_act", "rhs", "V", "dV",
                        "_flow_kinetic", "_flow_potential", "_make_axis_flow")
 
@@ -97,16 +98,6 @@ class RotationVibration(VibratingModel):
         return self.pack(
             R=Q @ self.R(y), a=self.axes(y) + v[..., :3], p=self.p(y) + v[..., 3:], L=rotate_vec(Q, self.L(y))
         )
-
-    def rhs(self, t, y):
-        """Flattened ODE ẏ for classical methods (``Eq.(riemannrotation)``, ``Eq.(axisvibrations)``,
-        ``Eq.(rigidrotation)``): the generator acting infinitesimally.  The compiled kernel ``*_rhs`` when
-        the model has kernels; otherwise the model's own generator (a subclass's, or one with a Python
-        potential) through the same action kernel (``liegauge.kernels.rhs_from_generator``)."""
-        fast = self._compiled_rhs(y)
-        if fast is not None:
-            return fast
-        return _kern.rhs_from_generator(_kern.ROTATION_VIBRATION, self.generator(y), y)
 
     def _make_axis_flow(self, k):
         def flow(y, tau):

@@ -47,3 +47,15 @@ class HenonHeiles:
 
 
 # -- registry ----------------------------------------------------------------------------
+
+
+def central_difference(f, x, h=1e-6):
+    """∇f(x) by central differences, step h: truncation O(h²) ~ 1e-12 and round-off ~ ε/h ~ 1e-10 on O(1)
+    values, hence the 1e-8 tolerances of the tests that use it."""
+    x = np.asarray(x, float)
+    g = np.zeros_like(x)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = h
+        g[i] = (f(x + e) - f(x - e)) / (2 * h)
+    return g

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 import liegauge as lg
+from problems import central_difference
 from integrators import compiled as C
 from liegauge import SO3
 from liegauge import potentials as P
@@ -148,12 +149,7 @@ FD_TOL = 1e-8
 
 
 def _fd(f, x):
-    g = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = FD_H
-        g[i] = (f(x + e) - f(x - e)) / (2 * FD_H)
-    return g
+    return central_difference(f, x, FD_H)
 
 
 def _energy_derivative(model, y, block):

@@ -12,6 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import liegauge as lg
+from problems import central_difference
 from liegauge._model import PAIRS
 from liegauge.groups import so3 as SO3
 
@@ -46,13 +47,7 @@ def riemann_kinetic(m, a, w, l, adot):
 
 
 def fd(f, x, h=FD_H):
-    x = np.asarray(x, float)
-    g = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = h
-        g[i] = (f(x + e) - f(x - e)) / (2 * h)
-    return g
+    return central_difference(f, x, h)
 
 
 @pytest.mark.parametrize("seed", range(4))
