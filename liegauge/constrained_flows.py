@@ -35,8 +35,8 @@ carrying these sub-flows is ``ConstrainedRiemannEllipsoid`` (same state, rhs, in
 Implementation (issue 10): the sub-flows are the compiled kernels of ``liegauge.kernels_constrained``
 (``constrained_subflow``; ``model.kernels`` hands them to ``integrators.solve``'s compiled path);
 ``subflows[name](y, τ)`` evaluates the same kernel row by row, so the two paths cannot disagree.
-The only numpy left is the gradient ∂V/∂a of a potential with no compiled encoding (SelfGravity,
-Coulomb and SurfaceTension until ``liegauge.kernels.encode_potential`` learns them; Custom), which
+The only numpy left is the gradient ∂V/∂a of a potential with no compiled encoding (a pure-Python
+``Custom``; numba ``Custom`` terms are not inlined into these kernels yet), which
 the V sub-flow then takes from ``potential.grad`` and projects in the kernel; ``model.kernels`` is
 None for those, so ``solve`` walks the plan in Python, over the same kernels.  The geodesic drift
 counts its substeps per state (an ensemble member's flow does not depend on the other members).
@@ -154,8 +154,8 @@ class ConstrainedRiemannEllipsoid(IncompressibleRiemannEllipsoid):
     def _run_subflow(self, part, y, tau):
         """Apply ``constrained_subflow(part, ·, τ)`` to a copy of y (..., 30).
 
-        For a potential with no compiled encoding (``_kernel_params`` says so: SelfGravity before it
-        gets one, Custom, a subclass overriding ``dV``) the V kick takes ∂V/∂a from numpy and the
+        For a potential with no compiled encoding (``_constrained_params`` says so: a
+        pure-Python Custom, a subclass overriding ``dV``) the V kick takes ∂V/∂a from numpy and the
         kernel projects it; K, h1, h2, h3 do not read the potential and are compiled in every case."""
         Y = np.array(y, dtype=float, order="C", copy=True)
         if Y.shape[-1:] != (self.n_state,):

@@ -31,8 +31,8 @@ splitting is ``liegauge.constrained_flows.ConstrainedRiemannEllipsoid``.
 Implementation (issue 10): ``generator`` and ``multiplier`` evaluate the compiled kernel
 ``liegauge.kernels_constrained.incompressible_generator`` row by row, and ``kernels`` hands it to the
 compiled RKMK executor of ``integrators.solve`` when the potential has a compiled encoding.  For a
-potential without one (SelfGravity, Coulomb, SurfaceTension until they get one; Custom) ∂V/∂a comes
-from numpy and the kernel does the rest.  The Cartesian-form methods stay numpy (no kernel yet).
+potential without one (a pure-Python ``Custom``, numba ``Custom`` terms, or a subclass overriding ``dV``)
+∂V/∂a comes from numpy and the kernel does the rest.  The Cartesian-form methods stay numpy (no kernel yet).
 """
 
 from __future__ import annotations
@@ -142,9 +142,9 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
 
     def _generator_and_multiplier(self, y):
         """(f, μ) by ``kernels_constrained.generator_rows``.  For a potential with no compiled
-        encoding (``SelfGravity``, ``Coulomb``, ``SurfaceTension`` until they get one, ``Custom``,
-        or a subclass overriding ``dV``) ∂V/∂a comes from numpy (``self.dV``) and the kernel adds
-        everything else; that gradient is the only numpy left on this path."""
+        encoding (a pure-Python ``Custom``, numba ``Custom`` terms, or a subclass overriding ``dV``)
+        ∂V/∂a comes from numpy (``self.dV``) and the kernel adds everything else; that gradient is the
+        only numpy left on this path."""
         y = np.asarray(y, dtype=float)
         if y.shape[-1:] != (self.n_state,):
             self.block(y, "a")  # raises with the model's words

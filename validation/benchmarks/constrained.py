@@ -54,16 +54,12 @@ H_CONSTRAINED, H_RIEMANN = 0.2, 0.01
 
 
 def constrained_system():
-    """(model, y_eq, y_perturbed, description): the Jacobi case if SelfGravity compiles, else the trap."""
-    gravity = ConstrainedRiemannEllipsoid(potential=lg.potentials.SelfGravity(G=1.0), volume=1.0, drift="geodesic")
-    if gravity.kernels is not None:
-        model, eq = gravity, lg.equilibria.jacobi(0.7)
-        what = "Jacobi ellipsoid b/a = 0.7 (jacobi_stable: SelfGravity(G=1), a1a2a3 = 1)"
-    else:
-        model = ConstrainedRiemannEllipsoid(potential=lg.potentials.Harmonic(k=1.0), volume=1.0, drift="geodesic")
-        eq = lg.equilibria.harmonic(0.6, 0.5)
-        what = ("harmonic-trap equilibrium equilibria.harmonic(0.6, 0.5) (harmonic_nuclear: Harmonic(k=1), a1a2a3 = 1) "
-                "— FALLBACK: SelfGravity has no compiled encoding yet, so the Jacobi case would run in Python")
+    """(model, y_eq, y_perturbed, description): the Jacobi ellipsoid b/a = 0.7 (self-gravity, compiled)."""
+    model = ConstrainedRiemannEllipsoid(potential=lg.potentials.SelfGravity(G=1.0), volume=1.0, drift="geodesic")
+    if model.kernels is None:  # a benchmark of the compiled step must not time the numpy path
+        raise SystemExit(f"the constrained Jacobi model has no compiled kernels: {model.slow_path_reason()}")
+    eq = lg.equilibria.jacobi(0.7)
+    what = "Jacobi ellipsoid b/a = 0.7 (jacobi_stable: SelfGravity(G=1), a1a2a3 = 1)"
     y_eq = eq.state(model)
     y_pert = eq.state(model, da=(1e-3, -1e-3, 0.0), adot=(1e-3, 0.0, -1e-3))
     return model, y_eq, y_pert, what
