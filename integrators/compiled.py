@@ -766,8 +766,8 @@ def _method_arrays(kset, meth, stepper):
     """(walk, mi, mf, mergeable) of a method on a kernel set, or None if it has no compiled path."""
     if meth.kind in ("rkmk", "cg", "cf") or (meth.kind == "classical" and kset.rhs is not None):
         key = (id(kset), id(meth), None)
-    elif (meth.kind in _PLAN_KINDS and type(stepper) is PlanStepper) or (
-            meth.kind == "cartesian-splitting" and type(stepper) is CartesianPlanStepper):
+    elif type(stepper) in (PlanStepper, CartesianPlanStepper) and (
+            meth.kind in _PLAN_KINDS or meth.kind == "cartesian-splitting"):
         key = (id(kset), id(meth), stepper.plan)
     else:
         return None
@@ -818,7 +818,7 @@ def solve_fast_path(problem):
     if problem["h"] is None:
         return None
     # the Störmer–Verlet family walks the Cartesian form's drift/kick kernels on (ξ, ξ̇)
-    cartesian = meth.kind == "cartesian-splitting"
+    cartesian = type(stepper) is CartesianPlanStepper  # Störmer–Verlet, or a two-part method on (drift, kick)
     kern = getattr(model, "cartesian_kernels" if cartesian else "kernels", None)
     if kern is None:
         return None

@@ -321,7 +321,7 @@ class RiemannEllipsoid(VibratingModel):
         """The compiled drift/kick kernels of the Cartesian form (``liegauge.kernels.CARTESIAN``) for the
         Störmer–Verlet family, or None (a potential without a compiled kernel, numba Custom terms, or
         a subclass that overrides the physics)."""
-        if self.slow_path_reason() is not None:
+        if self.kernels is None:  # says why (SlowPathWarning), once per model
             return None
         python, _, params, kset = self._face()
         if python or kset is not _kern.RIEMANN:

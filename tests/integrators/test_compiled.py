@@ -701,11 +701,11 @@ ALL_COMPILED = ["LieEuler", "RKMK2", "RKMK3", "RKMK4", "CG3", "CF4", "LieTrotter
 def test_every_fixed_step_method_is_compiled():
     import integrators as itg
 
-    fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive and m.kind != "two-part-splitting")
-    assert fixed == sorted(ALL_COMPILED)
+    fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive)
+    assert fixed == sorted(ALL_COMPILED + ["BlanesMoan4", "BlanesMoan6"])
 
 
-@pytest.mark.parametrize("method", ALL_COMPILED + ["RKMK45"])
+@pytest.mark.parametrize("method", ALL_COMPILED + ["RKMK45", "BlanesMoan4", "BlanesMoan6"])
 def test_compiled_path_matches_the_numpy_path(method):
     """Self-gravity + pressure (Carlson integrals in the kernels), an ensemble of two, saves every 7
     steps: the same statuses, step counts and times; states to RUN_RTOL (fixed steps: the same
@@ -720,6 +720,8 @@ def test_compiled_path_matches_the_numpy_path(method):
         kw = dict(rtol=1e-9, atol=1e-11, save_at=np.linspace(0.0, 1.0, 11))
     else:
         kw = dict(h=0.01, save_every=7)
+    if method.startswith("BlanesMoan"):  # the two-part methods on the Cartesian drift/kick split
+        kw["order"] = ("drift", "kick")
     a = itg.solve(model, y0, 1.0, method=method, **kw)
     b = _numpy_solve(model, y0, 1.0, method=method, **kw)
     assert a.stats["fast_path"].startswith("numba") and "fast_path" not in b.stats
