@@ -802,7 +802,7 @@ def solve_fast_path(problem):
     ``liegauge.kernels.kernels_for``); None otherwise, and solve takes the numpy path.
 
     It reproduces ``solver._run_fixed`` — the same grid (``solver.FixedGrid``: equal steps, a
-    shortened last step, ``save_at`` stretches), saves, ``max_steps``, NaN check after each step
+    shortened last step, ``save_at`` stretches), saves, NaN check after each step
     and the model's step-guard test before each step, statuses and messages — on the same plan
     (``stepper.plan``) or tableau, so the numpy stepper is the readable reference of this one.
     The whole run is ONE launch of the executor (serial for a single trajectory), writing the
@@ -852,15 +852,10 @@ def solve_fast_path(problem):
         kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, n_done == grid.total,
         mergeable and not guarded, guard, None, True)
     if jf < 0:
-        done, n_keep, Y_end = n_done, n_out, last
-        if n_done < grid.total:
-            status = Status.MAX_STEPS
-            message = (f"max_steps = {problem['max_steps']} reached at t = {grid.time(n_done):.10g} before "
-                       f"t_end = {problem['t_end']:g}")
-        else:
-            status = Status.SUCCESS
-            message = (f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
-                       + R.short_last_step(grid))
+        done, n_keep, Y_end = n_done, n_out, last  # n_done == grid.total: solve() runs no grid over budget
+        status = Status.SUCCESS
+        message = (f"reached t_end = {problem['t_end']:g} in {grid.total} steps of h = {problem['h']:g}"
+                   + R.short_last_step(grid))
     else:
         # the earliest failing step across the ensemble; at equal steps the guard (before the
         # step) comes before the NaN check (after it), as in solver._run_fixed

@@ -405,7 +405,8 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         n_out = grid.n_saved(n_done)
         per_save = y0.size + (y0.size // y0.shape[-1] * 18 if getattr(stepper, "representation", "") == "cartesian"
                               else 0)
-        _check_output_size(grid, n_done, n_out, per_save)
+        if grid.total <= max_steps:  # a grid over budget runs nothing and allocates nothing (see solve)
+            _check_output_size(grid, n_done, n_out, per_save)
         problem.update(grid=grid, n_done=n_done, n_out=n_out, per_save=per_save)
     problem["memo"] = {}  # for the drivers: what they derive from the set-up (shared by cached calls)
     return problem
@@ -453,9 +454,10 @@ def solve(
     underflow, chart singularity) come back as its ``status`` with the states saved so far.
 
     Fixed steps: the grid is never materialised (:class:`FixedGrid`), so memory is O(saved
-    states).  A grid longer than ``max_steps`` steps runs ``max_steps`` steps and returns
-    ``status='max_steps'`` with what it saved (the adaptive methods' meaning of the budget; the
-    step count is known up front, and nothing of the grid's size is allocated).  The output is
+    states).  A grid longer than ``max_steps`` steps is known to be over budget before the run:
+    it runs nothing and returns ``status='max_steps'`` at once, with the initial state and a
+    message giving the steps needed (the adaptive methods, whose step count is not known,
+    stop when the budget runs out and keep what they saved).  The output is
     sized before the run: more than ``MAX_OUTPUT_FRACTION`` of the memory available raises
     ``ValueError`` naming ``save_every``/``save_at``/``h``.
     """
@@ -474,6 +476,8 @@ def solve(
                 del _SET_UPS[next(iter(_SET_UPS))]
             _SET_UPS[key] = problem
     meth = problem["method"]
+    if not meth.adaptive and problem["grid"].total > problem["max_steps"]:
+        return _over_budget(problem)
     if compiled and not project:  # the compiled paths know no projection
         sol = _compiled.solve_fast_path(problem)
         if sol is not None:
@@ -487,6 +491,20 @@ def solve(
         sol = _run_fixed(problem)
     sol.stats["wall_time"] = time.perf_counter() - start
     return sol
+
+
+def _over_budget(problem):
+    """A fixed grid of more steps than ``max_steps``: the step count is known before the run, so
+    nothing is run (status ``max_steps``, the initial state saved, no step taken)."""
+    grid, stepper, y0 = problem["grid"], problem["stepper"], problem["y0"]
+    message = (
+        f"max_steps = {problem['max_steps']} is too few: the fixed grid needs {grid.total} steps of "
+        f"h = {grid.h:g} to reach t_end = {problem['t_end']:g}, so nothing was run (raise max_steps, or take a "
+        "larger h)"
+    )
+    y = stepper.initial(y0)
+    return finish(problem, stepper, np.array([problem["t0"]]), np.asarray(y)[None], Status.MAX_STEPS, message,
+                  0, 0, problem["t0"], y)
 
 
 class _ProjectedStepper:
@@ -511,7 +529,7 @@ def _run_fixed_loop(problem):
     """The numpy fixed-step driver: walks ``problem['grid']`` stretch by stretch (the grid is
     never materialised) and writes the saved states into a preallocated array."""
     model, stepper, h = problem["model"], problem["stepper"], problem["h"]
-    grid, max_steps = problem["grid"], problem["max_steps"]
+    grid = problem["grid"]  # never over budget: solve() refuses a grid longer than max_steps
     guard = step_guard(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
     Y = np.empty((problem["n_out"],) + np.shape(y))
@@ -525,8 +543,6 @@ def _run_fixed_loop(problem):
     g = 0  # steps taken
     for a, n, hl, flag in zip(grid.a.tolist(), grid.st_n.tolist(), grid.st_hl.tolist(), grid.st_save.tolist()):
         for k in range(n):
-            if g >= max_steps:
-                break
             t, hk = a + k * h, (h if k < n - 1 else hl)
             try:
                 msg = guard.check(y, t, hk) if guard is not None else None
@@ -552,14 +568,10 @@ def _run_fixed_loop(problem):
             if (every and (g % every == 0 or g == grid.total)) or (flag and k == n - 1):
                 Y[i] = y
                 i += 1
-        if status is not Status.SUCCESS or g >= max_steps:
+        if status is not Status.SUCCESS:
             break
     if status is Status.SUCCESS:
-        if g < grid.total:
-            status = Status.MAX_STEPS
-            message = f"max_steps = {max_steps} reached at t = {grid.time(g):.10g} before t_end = {problem['t_end']:g}"
-        else:
-            message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}" + short_last_step(grid)
+        message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}" + short_last_step(grid)
     return finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
 
 

@@ -556,7 +556,6 @@ SOLVE_CASES = [
         dict(t_end=1.0, h=0.01, method="Strang", save_at=[0.1, 0.33, 0.5, 1.0]),
         "success",
     ),
-    ("ensemble-max_steps", _ensemble_case, dict(t_end=1.0, h=0.01, method="Strang", max_steps=50), "max_steps"),
     (
         "spec-quartic-Strang",
         _spec_quartic_case,
@@ -581,7 +580,7 @@ SOLVE_CASES = [
 def test_solve_fast_path_matches_numpy_path(case, kwargs, status, monkeypatch):
     """solve() with the compiled kernels reproduces solve()'s numpy path: the same times, states
     (to RUN_RTOL), status, message, final state and step count — including the chart guard's
-    refusals (same step, same words), NaN divergence, max_steps, save_at and a shortened last step."""
+    refusals (same step, same words), NaN divergence, save_at and a shortened last step."""
     import integrators as itg
 
     model, y0 = case()

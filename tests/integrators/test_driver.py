@@ -70,19 +70,17 @@ def test_fixed_grid_description_matches_the_materialised_grid(t0, t_end, h, save
 
 @pytest.mark.parametrize("fast", [True, False], ids=["compiled", "numpy"])
 def test_huge_step_count_allocates_no_grid(fast, monkeypatch):
-    """h = 1e-8 to t_end = 1e3 is 1e11 steps (a materialised grid: 5.6 TB).  The run takes
-    max_steps steps and stops with status max_steps; the memory it allocates is O(saved states):
-    here 1001 states of 12 floats (≈ 0.1 MB), against a bound of 2 MB (room for the Solution, the
-    stepper and numpy's temporaries, and 5 orders of magnitude below the grid)."""
+    """h = 1e-8 to t_end = 1e3 is 1e11 steps (a materialised grid: 5.6 TB), over the default
+    max_steps = 1e7 before the run starts: solve() returns status max_steps at once, having run
+    nothing, and allocates O(1) memory — here below 0.5 MB, against a grid of 5.6 TB and the
+    1 GB that running and saving the 1e7 allowed steps would take."""
     body, y0 = _body()
     itg.solve(body, y0, t_end=1e-7, h=1e-8, method="Strang", compiled=fast)  # warm-up (see _peak)
-    sol, peak = _peak(lambda: itg.solve(body, y0, t_end=1e3, h=1e-8, method="Strang", max_steps=1000,
-                                        compiled=fast))
-    assert sol.status is Status.MAX_STEPS and "max_steps = 1000 reached" in sol.message
-    assert ("fast_path" in sol.stats) is fast
-    assert sol.stats["steps"] == 1000 and sol.states.shape == (1001, 12)
-    assert sol.t_final == 1000 * 1e-8 and sol.t[-1] == sol.t_final
-    assert peak < 2e6, f"peak {peak / 1e6:.1f} MB"
+    sol, peak = _peak(lambda: itg.solve(body, y0, t_end=1e3, h=1e-8, method="Strang", compiled=fast))
+    assert sol.status is Status.MAX_STEPS and "max_steps = 10000000 is too few" in sol.message
+    assert "needs 100000000000 steps" in sol.message
+    assert sol.stats["steps"] == 0 and sol.states.shape == (1, 12) and sol.t_final == 0.0
+    assert peak < 5e5, f"peak {peak / 1e6:.2f} MB"
 
 
 def test_output_that_does_not_fit_is_refused_before_allocation(monkeypatch):
@@ -145,7 +143,6 @@ def _ensemble_with_a_collapse():
 LAUNCH_CASES = [
     ("short-last-step", _body, dict(t_end=1.234, h=0.01, method="Strang", save_every=7), "success"),
     ("save_at", _body, dict(t_end=1.0, h=0.03, method="RKMK4", save_at=[0.1, 0.33, 0.5, 1.0]), "success"),
-    ("max_steps", _body, dict(t_end=1.0, h=0.01, method="Yoshida4", max_steps=37), "max_steps"),
     ("chart-guard-refusal", _collapse_case, dict(t_end=10.0, h=0.05, method="Strang"), "chart_singular"),
     ("ensemble-failure", _ensemble_with_a_collapse, dict(t_end=5.0, h=0.05, method="Strang", save_every=4),
      "chart_singular"),

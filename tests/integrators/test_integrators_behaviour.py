@@ -284,9 +284,15 @@ def test_diverged_keeps_the_states_saved_so_far():
 
 
 def test_max_steps_status(body, y_body):
-    sol = itg.solve(body, y_body, 1.0, h=0.01, method="RKMK4", max_steps=10)
-    assert sol.status is Status.MAX_STEPS and "max_steps = 10" in sol.message
-    assert sol.stats["steps"] == 10 and len(sol.t) == 11 and sol.t[-1] == pytest.approx(0.1)
+    # a fixed grid of 100 steps is over a budget of 10 before it starts: nothing is run
+    for compiled in (True, False):
+        sol = itg.solve(body, y_body, 1.0, h=0.01, method="RKMK4", max_steps=10, compiled=compiled)
+        assert sol.status is Status.MAX_STEPS and "max_steps = 10 is too few" in sol.message
+        assert "needs 100 steps of h = 0.01" in sol.message and "nothing was run" in sol.message
+        assert sol.stats["steps"] == 0 and sol.t.tolist() == [0.0] and sol.t_final == 0.0
+        np.testing.assert_array_equal(sol.states, np.asarray(y_body)[None])
+    # exactly on budget runs
+    assert itg.solve(body, y_body, 1.0, h=0.01, method="RKMK4", max_steps=100).status is Status.SUCCESS
     ad = itg.solve(body, y_body, 10.0, method="RKMK45", rtol=1e-10, atol=1e-12, max_steps=5)
     assert ad.status is Status.MAX_STEPS and ad.stats["steps"] + ad.stats["rejected"] == 5
 
