@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/study
 
-.PHONY: all venv test test-slow study bench figures lint clean
+.PHONY: all venv test test-slow study bench figures lint reliability clean
 
 all: test
 
@@ -20,10 +20,14 @@ $(STAMP): pyproject.toml | $(BIN)/python
 venv: $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2
+	$(BIN)/python -m pytest -q -n 2 --reliability-check=docs/reliability.md
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 -m slow
+
+# docs/reliability.md: the table of bad inputs and faults, written by the tests that exercise them
+reliability: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m "fault and not slow" --reliability-doc=docs/reliability.md
 
 study: $(STAMP)
 	$(BIN)/liegauge study --out $(OUT)
