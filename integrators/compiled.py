@@ -37,6 +37,7 @@ are NaN and the states saved before are kept (``solve`` turns this into ``status
 
 from __future__ import annotations
 
+import hashlib
 import time
 import types
 from dataclasses import dataclass
@@ -167,8 +168,6 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
     advancing ``y`` in place; returns (failed step or −1, exit code, next save slot, guard's gap)."""
     m = mi.shape[0]
     n = y.shape[0]
-    p_first = mi[0]
-    p_last = mi[m - 1]
     c_first = mf[0]
     c_last = mf[m - 1]
     s, k = _locate(st_n, g_from)
@@ -200,17 +199,15 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
                 nxt += save_every
-            _SUBFLOW(p_first, y, (c_first + pending) * hk, params)
+            _PLAN_HEAD(mi, mf, y, (c_first + pending) * hk, hk, params)
             pending = 0.0
-            for e in range(1, m - 1):
-                _SUBFLOW(mi[e], y, mf[e] * hk, params)
             if m > 1:
                 # the next step has this h unless this one is the second-to-last or last of its stretch
                 h_next = h_s if kk + 1 < k_last else (h_l if kk + 1 == k_last else h_after)
                 if merge and not save and g < g_to and h_next == hk:
                     pending = c_last
                 else:
-                    _SUBFLOW(p_last, y, c_last * hk, params)
+                    _PLAN_LAST(mi, mf, y, c_last * hk, params)
             if not _finite(y):
                 return g, 1, isave, prev
             if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
@@ -220,6 +217,134 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
         s += 1
         k = 0
     return -1, 0, isave, prev
+
+
+# The sub-flows of one step of a splitting plan: all but the last (``_PLAN_HEAD``, the first
+# with its time ``tau0``, which carries a merged sub-flow of the step before) and the last
+# (``_PLAN_LAST``).  Generic: read from the plan arrays (mi, mf).  A plan of at most
+# ``UNROLL_MAX`` entries, run for a single trajectory, gets its own copy of the walk with the
+# part indices and fractions bound as compile-time constants (``_unrolled_head_template``):
+# numba freezes them, each sub-flow call is inlined with its branch resolved, and the state
+# stays in registers across the sub-flows — the Riemann-ellipsoid Strang step drops from ~1.7x
+# to ~1.15x a hand-fused kernel of the same step (validation/benchmarks/run.py).  Longer plans
+# (the high-order compositions) and ensembles walk the arrays: their copies would cost seconds
+# of compilation each, for a dispatch that is a small fraction of their step.
+def _generic_head_template(mi, mf, y, tau0, hk, params):
+    _SUBFLOW(mi[0], y, tau0, params)
+    for e in range(1, mi.shape[0] - 1):
+        _SUBFLOW(mi[e], y, mf[e] * hk, params)
+
+
+def _generic_last_template(mi, mf, y, tau, params):
+    _SUBFLOW(mi[mi.shape[0] - 1], y, tau, params)
+
+
+UNROLL_MAX = 24
+_PLAN_M = 0  # bound per plan: the number of entries, then part _Pe and fraction _Ce of entry e
+_P0 = 0
+_C0 = 0.0
+_P1 = 0
+_C1 = 0.0
+_P2 = 0
+_C2 = 0.0
+_P3 = 0
+_C3 = 0.0
+_P4 = 0
+_C4 = 0.0
+_P5 = 0
+_C5 = 0.0
+_P6 = 0
+_C6 = 0.0
+_P7 = 0
+_C7 = 0.0
+_P8 = 0
+_C8 = 0.0
+_P9 = 0
+_C9 = 0.0
+_P10 = 0
+_C10 = 0.0
+_P11 = 0
+_C11 = 0.0
+_P12 = 0
+_C12 = 0.0
+_P13 = 0
+_C13 = 0.0
+_P14 = 0
+_C14 = 0.0
+_P15 = 0
+_C15 = 0.0
+_P16 = 0
+_C16 = 0.0
+_P17 = 0
+_C17 = 0.0
+_P18 = 0
+_C18 = 0.0
+_P19 = 0
+_C19 = 0.0
+_P20 = 0
+_C20 = 0.0
+_P21 = 0
+_C21 = 0.0
+_P22 = 0
+_C22 = 0.0
+_P23 = 0
+_C23 = 0.0
+
+
+def _unrolled_head_template(mi, mf, y, tau0, hk, params):
+    _SUBFLOW(_P0, y, tau0, params)
+    if _PLAN_M > 2:
+        _SUBFLOW(_P1, y, _C1 * hk, params)
+    if _PLAN_M > 3:
+        _SUBFLOW(_P2, y, _C2 * hk, params)
+    if _PLAN_M > 4:
+        _SUBFLOW(_P3, y, _C3 * hk, params)
+    if _PLAN_M > 5:
+        _SUBFLOW(_P4, y, _C4 * hk, params)
+    if _PLAN_M > 6:
+        _SUBFLOW(_P5, y, _C5 * hk, params)
+    if _PLAN_M > 7:
+        _SUBFLOW(_P6, y, _C6 * hk, params)
+    if _PLAN_M > 8:
+        _SUBFLOW(_P7, y, _C7 * hk, params)
+    if _PLAN_M > 9:
+        _SUBFLOW(_P8, y, _C8 * hk, params)
+    if _PLAN_M > 10:
+        _SUBFLOW(_P9, y, _C9 * hk, params)
+    if _PLAN_M > 11:
+        _SUBFLOW(_P10, y, _C10 * hk, params)
+    if _PLAN_M > 12:
+        _SUBFLOW(_P11, y, _C11 * hk, params)
+    if _PLAN_M > 13:
+        _SUBFLOW(_P12, y, _C12 * hk, params)
+    if _PLAN_M > 14:
+        _SUBFLOW(_P13, y, _C13 * hk, params)
+    if _PLAN_M > 15:
+        _SUBFLOW(_P14, y, _C14 * hk, params)
+    if _PLAN_M > 16:
+        _SUBFLOW(_P15, y, _C15 * hk, params)
+    if _PLAN_M > 17:
+        _SUBFLOW(_P16, y, _C16 * hk, params)
+    if _PLAN_M > 18:
+        _SUBFLOW(_P17, y, _C17 * hk, params)
+    if _PLAN_M > 19:
+        _SUBFLOW(_P18, y, _C18 * hk, params)
+    if _PLAN_M > 20:
+        _SUBFLOW(_P19, y, _C19 * hk, params)
+    if _PLAN_M > 21:
+        _SUBFLOW(_P20, y, _C20 * hk, params)
+    if _PLAN_M > 22:
+        _SUBFLOW(_P21, y, _C21 * hk, params)
+    if _PLAN_M > 23:
+        _SUBFLOW(_P22, y, _C22 * hk, params)
+
+
+def _unrolled_last_template(mi, mf, y, tau, params):
+    _SUBFLOW(_PLAST, y, tau, params)
+
+
+_PLAST = 0
+_PLAN_HEAD = _PLAN_LAST = None  # bound per kernel set (generic) or per plan (unrolled)
 
 
 def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
@@ -460,10 +585,12 @@ def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, sav
 
 @njit(cache=True, error_model="numpy")
 def _finite(y):
+    # no early exit: |y_q| < inf is false for NaN and ±inf, and the AND over the state is a
+    # branch-free reduction that LLVM vectorises (~20 ns less per step than testing each entry)
+    ok = True
     for q in range(y.shape[0]):
-        if not np.isfinite(y[q]):
-            return False
-    return True
+        ok &= abs(y[q]) < np.inf
+    return ok
 
 
 def _chart_check_template(y, params, h, prev, guard, ginfo, b):
@@ -488,11 +615,13 @@ _WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
           "expprod": _walk_expprod_template, "rk": _walk_rk_template}
 
 
-def _specialise(template, kern, parallel=False, walk=None):
+def _specialise(template, kern, parallel=False, walk=None, plan=None):
     """The compiled copy of ``template`` with the kernels of ``kern`` bound (cached per process
-    and on disk); ``walk`` ("splitting" or "rkmk") binds the walk into ``_drive_template``."""
-    key = (template.__name__, walk, parallel, kern.name, id(kern.subflow), id(kern.generator), id(kern.exp_act),
-           id(kern.stage_act), id(kern.dexpinv), id(kern.chart_monitor))
+    and on disk); ``walk`` ("splitting" or "rkmk") binds the walk into ``_drive_template``;
+    ``plan`` = (part indices, fractions) of a short splitting plan binds it as constants into the
+    splitting walk (see ``_unrolled_head_template``)."""
+    key = (template.__name__, walk, parallel, plan, kern.name, id(kern.subflow), id(kern.generator),
+           id(kern.exp_act), id(kern.stage_act), id(kern.dexpinv), id(kern.chart_monitor))
     ex = _EXECUTORS.get(key)
     if ex is not None:
         return ex
@@ -504,12 +633,24 @@ def _specialise(template, kern, parallel=False, walk=None):
     if template is not _chart_check_template:
         binds["_chart_check"] = _specialise(_chart_check_template, kern)
     if walk is not None:
-        binds["_WALK"] = _specialise(_WALKS[walk], kern)
+        binds["_WALK"] = _specialise(_WALKS[walk], kern, plan=plan if walk == "splitting" else None)
+    if template is _walk_splitting_template:
+        head, last = ((_unrolled_head_template, _unrolled_last_template) if plan is not None
+                      else (_generic_head_template, _generic_last_template))
+        binds["_PLAN_HEAD"] = _specialise(head, kern, plan=plan)
+        binds["_PLAN_LAST"] = _specialise(last, kern, plan=plan)
+    if template in (_unrolled_head_template, _unrolled_last_template):
+        parts, fracs = plan
+        binds.update(_PLAN_M=len(parts), _PLAST=int(parts[-1]))
+        for e, (p_, c_) in enumerate(zip(parts, fracs)):
+            binds[f"_P{e}"], binds[f"_C{e}"] = int(p_), float(c_)
     g = dict(template.__globals__)
     g.update(binds)
     fn = types.FunctionType(template.__code__, g, template.__name__)
     safe = "".join(ch if ch.isalnum() else "_" for ch in kern.name)
     flavour = f"_{walk}{'_par' if parallel else ''}" if walk else ""
+    if plan is not None:  # the disk cache knows a copy by its name only: the name carries the plan
+        flavour += "_plan" + hashlib.sha256(repr(plan).encode()).hexdigest()[:12]
     fn.__qualname__ = f"{template.__name__}{flavour}__{safe}_{_fingerprint(kern)}"
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
@@ -529,16 +670,25 @@ def _specialise(template, kern, parallel=False, walk=None):
 _BY_SET = {}
 
 
-def executor(kern, walk, parallel):
+def executor(kern, walk, parallel, plan=None):
     """The compiled driver of ``kern`` for ``walk`` ("splitting" or "rkmk"), parallel over the
-    batch or serial (for a single trajectory: no thread pool)."""
+    batch or serial (for a single trajectory: no thread pool); ``plan`` (see ``plan_key``) gives a
+    short splitting plan its own unrolled copy."""
     kset = getattr(kern, "set", kern)
-    hit = _BY_SET.get((id(kset), walk, parallel))
+    hit = _BY_SET.get((id(kset), walk, parallel, plan))
     if hit is not None and hit[0] is kset:
         return hit[1]
-    ex = _specialise(_drive_template, kset, parallel, walk)
-    _BY_SET[(id(kset), walk, parallel)] = (kset, ex)
+    ex = _specialise(_drive_template, kset, parallel, walk, plan)
+    _BY_SET[(id(kset), walk, parallel, plan)] = (kset, ex)
     return ex
+
+
+def plan_key(walk, mi, mf):
+    """The plan a splitting walk is unrolled for — (part indices, fractions) as tuples — or None
+    (other walks, and plans longer than ``UNROLL_MAX`` entries, walk the arrays)."""
+    if walk != "splitting" or mi.shape[0] > UNROLL_MAX:
+        return None
+    return tuple(int(p) for p in mi), tuple(float(c) for c in mf)
 
 
 # -- Python entry points -----------------------------------------------------------------------
@@ -558,14 +708,23 @@ class Grid:
         return cls(np.array([n_steps], np.int64), np.array([h]), np.array([h]), np.zeros(1, np.int64))
 
 
+_UNSET = object()
+
+
 def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, save_last, merge, guard,
-            gap_prev=None, fixup=False, n_threads=None):
+            gap_prev=None, fixup=False, n_threads=None, plan=_UNSET):
     """One launch of the compiled driver: ``n_limit`` steps of ``grid`` for the batch ``y0``
     (nb, n_state) into a preallocated (n_out, nb, n_state) output.  Returns the raw buffers
     (out, fail, code, last, gprev, ginfo) and the earliest failing step; see ``_drive_template``."""
     nb, n = y0.shape
     parallel = nb > 1
-    ex = executor(kern, walk, parallel)
+    # a single trajectory runs the unrolled copy of a short plan; an ensemble (≥ µs per member
+    # between launches, and one more compilation per plan avoided) walks the plan arrays
+    if parallel:
+        plan = None
+    elif plan is _UNSET:
+        plan = plan_key(walk, mi, mf)
+    ex = executor(kern, walk, parallel, plan)
     out = np.empty((n_out, nb, n))
     ints = np.empty((2, nb), dtype=np.int64)
     fail, code = ints[0], ints[1]
@@ -756,14 +915,15 @@ def run_rkmk(kern, a, b, c, order, y0, h, n_steps, save_every=1, n_threads=None,
 #: method kinds whose numpy stepper walks a plan of exact sub-flows (``splitting.PlanStepper``)
 _PLAN_KINDS = ("splitting", "composition", "two-part-splitting")
 
-#: (id(kernel set), id(method), plan) -> (kernel set, method, (walk, mi, mf, mergeable)): what
+#: (id(kernel set), id(method), plan) -> (kernel set, method, (walk, mi, mf, mergeable, unrolled plan)): what
 #: solve() hands the executor, built once per process (kernel sets and registry methods do not
 #: change; the plan, which depends on the part order, is part of the key)
 _PLANS = {}
 
 
 def _method_arrays(kset, meth, stepper):
-    """(walk, mi, mf, mergeable) of a method on a kernel set, or None if it has no compiled path."""
+    """(walk, mi, mf, mergeable, unrolled plan or None) of a method on a kernel set, or None if it
+    has no compiled path."""
     if meth.kind in ("rkmk", "cg", "cf") or (meth.kind == "classical" and kset.rhs is not None):
         key = (id(kset), id(meth), None)
     elif type(stepper) in (PlanStepper, CartesianPlanStepper) and (
@@ -777,21 +937,22 @@ def _method_arrays(kset, meth, stepper):
     if meth.kind == "rkmk":
         tab = meth.tableau
         mi, mf = _check_tableau(tab.A, tab.b_array, tab.c_array, int(meth.dexpinv_order))
-        spec = ("rkmk", mi, mf, False)
+        spec = ("rkmk", mi, mf, False, None)
     elif meth.kind == "classical":  # on the flat rhs kernel: mi = (s,), mf = (a row-major, b)
         tab = meth.tableau
         mi = np.array([tab.stages], dtype=np.int64)
         mf = np.concatenate([np.asarray(tab.A, float).ravel(), np.asarray(tab.b_array, float)])
-        spec = ("rk", mi, mf, False)
+        spec = ("rk", mi, mf, False, None)
     elif meth.kind in ("cg", "cf"):  # exponential products: mi = (s, #exps per stage, #update exps)
         s_ = meth.stages
         rows = [e for st in meth.stage_exps for e in st] + list(meth.update_exps)
         mi = np.array([s_] + [len(st) for st in meth.stage_exps] + [len(meth.update_exps)], dtype=np.int64)
         mf = np.array(rows, dtype=np.float64).ravel() if rows else np.zeros(0)
-        spec = ("expprod", mi, mf, False)
+        spec = ("expprod", mi, mf, False, None)
     else:
         parts, coeffs = plan_arrays(kset, stepper.plan)
-        spec = ("splitting", parts, coeffs, bool(parts.size > 1 and parts[0] == parts[-1]))
+        spec = ("splitting", parts, coeffs, bool(parts.size > 1 and parts[0] == parts[-1]),
+                plan_key("splitting", parts, coeffs))
     _PLANS[key] = (kset, meth, spec)  # the objects are kept, so their ids stay theirs
     return spec
 
@@ -840,7 +1001,7 @@ def solve_fast_path(problem):
     if spec is None:
         return None
     kset = kern.set
-    walk, mi, mf, mergeable = spec
+    walk, mi, mf, mergeable, plan = spec
 
     start = time.perf_counter()
     grid, n_done, n_out = problem["grid"], problem["n_done"], problem["n_out"]
@@ -850,7 +1011,7 @@ def solve_fast_path(problem):
     every = grid.save_every if grid.save_at is None else 0
     out, fail, code, last, _gp, ginfo, jf = execute(
         kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, n_done == grid.total,
-        mergeable and not guarded, guard, None, True)
+        mergeable and not guarded, guard, None, True, plan=plan)
     if jf < 0:
         done, n_keep, Y_end = n_done, n_out, last  # n_done == grid.total: solve() runs no grid over budget
         status = Status.SUCCESS
