@@ -57,6 +57,8 @@ import time
 
 import numpy as np
 
+from . import _io
+
 # the fits and invariant errors are validation.analysis's (re-exported: the public names of this module)
 from .analysis import FIT_DECADES, RESIDUALS, drift_fit, invariant_errors, loglog_slope  # noqa: F401
 
@@ -239,7 +241,8 @@ class RunParams:
         for name in ("steps", "ensemble", "checkpoint_every", "chunk", "samples_per_decade"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise StabilityError(f"--{name.replace('_', '-')} must be a positive integer; got {v!r}")
+                bound = f" (K >= --steps = {self.steps} writes only at the end)" if name == "checkpoint_every" else ""
+                raise StabilityError(f"--{name.replace('_', '-')} must be a positive integer{bound}; got {v!r}")
         if self.steps // self.checkpoint_every > MAX_CHECKPOINTS:
             raise StabilityError(
                 f"--checkpoint-every {self.checkpoint_every} gives {self.steps // self.checkpoint_every} checkpoints "
@@ -266,10 +269,10 @@ def _versions():
 
 
 def _write_run(path, params, y0, state, step, samples, status, message, wall_time, created, fits=None):
-    import h5py
+    """Replace the run file atomically (validation._io: built in memory, unique temporary file,
+    fsync, ``os.replace``); an :class:`validation._io.OutputError` leaves the previous file intact."""
 
-    tmp = f"{path}.tmp"
-    with h5py.File(tmp, "w") as f:
+    def fill(f):
         f.attrs["format"] = FORMAT
         for k, v in params.attrs().items():
             f.attrs[k] = v
@@ -298,8 +301,8 @@ def _write_run(path, params, y0, state, step, samples, status, message, wall_tim
                 d = fg.create_group(key)
                 for k2, v2 in fit.items():
                     d.attrs[k2] = v2
-        f.flush()
-    os.replace(tmp, path)
+
+    _io.write_bytes(path, _io.h5_bytes(fill), what=f"stability run file (step {int(step)})")
 
 
 def read_run(path) -> dict:
@@ -330,27 +333,63 @@ def read_run(path) -> dict:
     return out
 
 
+def default_name(params: RunParams) -> str:
+    """The run file's name when ``--out`` names a folder: ``<case>-<method>-h<h>-N<steps>.h5``."""
+    return f"{params.case}-{params.method}-h{params.h:g}-N{params.steps}.h5"
+
+
+def resolve_out(out, params: RunParams) -> str:
+    """``--out`` as a file path: a folder (existing, or written with a trailing ``/``) gets
+    :func:`default_name` inside it."""
+    out = os.fspath(out)
+    if not out:
+        raise StabilityError("--out must name a run file (RUN.h5) or a folder; got ''")
+    if os.path.isdir(out) or out.endswith(os.sep) or (os.altsep and out.endswith(os.altsep)):
+        return os.path.join(out, default_name(params))
+    return out
+
+
 def run_stability(params: RunParams, out, *, resume=False, force=False, backend=None, progress=True,
                   interrupt_after=None, plot=True) -> dict:
-    """Run (or resume) a stability run into the HDF5 file ``out``; returns :func:`read_run` of it.
+    """Run (or resume) a stability run into the HDF5 file ``out``; returns :func:`read_run` of it
+    (plus ``path``, the file written: ``out`` itself, or :func:`default_name` in the folder ``out``).
+
+    The run holds an exclusive lock on ``out`` (``out.lock``, :func:`validation._io.exclusive`)
+    from before it looks at the file until its last write: a second run on the same file is
+    refused (:class:`validation._io.Locked`, naming the holder's pid) and the first is untouched.
+    A write that fails (a full disk: :class:`validation._io.OutputError`) stops the run with the
+    last checkpoint intact; ``--resume`` continues from it.
 
     ``interrupt_after`` (tests): raise :class:`Interrupted` right after that many checkpoints
     have been written in this call, as a kill would, but at a known place.
     """
     backend = backend or Backend()
     params.check()
-    out = os.fspath(out)
+    out = resolve_out(out, params)
     case = resolve_case(backend, params.case)
     resolve_method(backend, params.method, fixed_step=True)
-    model = case_model(case)
-    M = params.ensemble
-
-    exists = os.path.exists(out)
     if resume and force:
         raise StabilityError(
             "--force and --resume contradict each other: --resume continues the run in --out from its last "
             "checkpoint, --force starts it again (discarding that checkpoint); pass one of them"
         )
+    _io.ensure_dir(os.path.dirname(os.path.abspath(out)), "--out")
+    with _io.exclusive(out, what="stability run file", arg="--out"):
+        # temporaries of killed writers of this file (and the fixed-name one of older versions)
+        _io.remove_stale_temps(out)
+        if os.path.isfile(f"{out}.tmp"):
+            os.unlink(f"{out}.tmp")
+        res = _run(params, out, case, backend, resume, force, progress, interrupt_after, plot)
+    res["path"] = out
+    return res
+
+
+def _run(params, out, case, backend, resume, force, progress, interrupt_after, plot):
+    model = case_model(case)
+    M = params.ensemble
+    if os.path.isdir(out):
+        raise StabilityError(f"--out {out!r} is a folder; name a run file (RUN.h5)")
+    exists = os.path.exists(out)
     if exists and not (resume or force):
         raise StabilityError(f"{out} exists; pass --resume to continue that run or --force to start it again")
     if resume and not exists:
@@ -359,7 +398,7 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
     created = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     samples = {"step": [], "diag": {}}
     wall0 = 0.0
-    if resume and not force:
+    if resume:
         run = read_run(out)
         clash = [k for k in RUN_KEYS if _differs(run["attrs"].get(k), getattr(params, k))]
         if clash:
@@ -384,6 +423,26 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
         if M > 1:  # a single run is the case itself; an ensemble is M perturbed copies
             y0 = perturb(model, y0[0], M, params.rel_perturbation, params.seed)
         state, step = np.array(y0, copy=True), 0
+    #: the step of the checkpoint on disk (None: nothing of this run written yet)
+    on_disk = [step if resume else None]
+    try:
+        return _steps_loop(params, out, model, backend, y0, state, step, samples, wall0, created, progress,
+                           interrupt_after, plot, on_disk)
+    except _io.OutputError as e:
+        if isinstance(e, _io.Locked):
+            raise
+        if on_disk[0] is None:
+            kept = (f"nothing of this run was written{' (the previous file is unchanged)' if exists else ''}; "
+                    "free space and start it again")
+        else:
+            kept = (f"the last checkpoint in {out} (step {on_disk[0]} of {params.steps}) is intact; free space and "
+                    "continue it with --resume")
+        raise _io.OutputError(f"stability run stopped: {e}; {kept}") from None
+
+
+def _steps_loop(params, out, model, backend, y0, state, step, samples, wall0, created, progress,
+                interrupt_after, plot, on_disk):
+    M = params.ensemble
     inv0 = model.invariants(y0)
     n = params.steps
     s_steps = sample_steps(n, params.samples_per_decade)
@@ -401,6 +460,7 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
     with bar:
         if step == 0:
             _write_run(out, params, y0, state, step, samples, status, message, wall0, created)
+            on_disk[0] = 0
         for b in bounds[bounds > step]:
             k = int(b) - step
             y_in = state if M > 1 else state[0]
@@ -436,6 +496,7 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
             if due and step < n:
                 wall = wall0 + time.perf_counter() - t_start
                 _write_run(out, params, y0, state, step, samples, status, message, wall, created)
+                on_disk[0] = step
                 last_write = time.monotonic()
                 written += 1
                 if interrupt_after is not None and written >= interrupt_after:
@@ -449,6 +510,7 @@ def run_stability(params: RunParams, out, *, resume=False, force=False, backend=
         arr = np.asarray(rows, dtype=float).reshape(len(rows), M)
         fits[key] = drift_fit(t, np.sqrt(np.mean(arr**2, axis=1)))
     _write_run(out, params, y0, state, step, samples, status, message, wall, created, fits=fits)
+    on_disk[0] = step
     result = read_run(out)
     if plot:
         from . import plots
@@ -466,13 +528,16 @@ def _differs(a, b):
 
 
 # -- command line ------------------------------------------------------------------------------
-def _steps(text):
+def _steps(text, name="--steps", steps=None):
+    """A whole number of steps given as text ("1e8"); ``name`` is the argument named in errors
+    (``steps``: the run's --steps, named in the error of --checkpoint-every)."""
+    bound = "" if steps is None else f" (at most --steps = {steps} matters: K >= --steps writes only at the end)"
     try:
         v = float(text)
     except ValueError:
-        raise StabilityError(f"--steps must be a whole number of steps (e.g. 1e8); got {text!r}") from None
+        raise StabilityError(f"{name} must be a positive whole number of steps (e.g. 1e6){bound}; got {text!r}") from None
     if not np.isfinite(v) or v != np.floor(v) or v < 1:
-        raise StabilityError(f"--steps must be a positive whole number of steps (e.g. 1e8); got {text!r}")
+        raise StabilityError(f"{name} must be a positive whole number of steps (e.g. 1e6){bound}; got {text!r}")
     return int(v)
 
 
@@ -492,7 +557,9 @@ def add_parser(sub):
                    help="ensemble members: every non-frame block b of the initial state (a, p, L, C) shifted by "
                    "rel*||b||*N(0,1) per component, seeded by --seed; R, S untouched (default rel = 1e-6)")
     p.add_argument("--seed", type=int, default=0, help="seed of the perturbations (0)")
-    p.add_argument("--out", required=True, help="run file RUN.h5 (the plot goes to RUN.png)")
+    p.add_argument("--out", required=True,
+                   help="run file RUN.h5 (the plot goes to RUN.png); a folder gets CASE-METHOD-hH-NSTEPS.h5 inside it. "
+                   "The run holds RUN.h5.lock for its whole duration: a second run on the same file is refused")
     p.add_argument("--checkpoint-every", type=str, default="1e6", help="checkpoint interval K in steps (1e6)")
     p.add_argument("--samples-per-decade", type=int, default=10, help="diagnostic samples per decade of t (10)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -509,13 +576,17 @@ def main(args):
         params = RunParams(
             case=args.case, method=args.method, h=float(args.h), steps=_steps(args.steps),
             ensemble=args.ensemble, seed=args.seed, rel_perturbation=float(args.perturbation),
-            checkpoint_every=_steps(args.checkpoint_every), samples_per_decade=args.samples_per_decade,
+            checkpoint_every=_steps(args.checkpoint_every, "--checkpoint-every", _steps(args.steps)),
+            samples_per_decade=args.samples_per_decade,
         )
         res = run_stability(params, args.out, resume=args.resume, force=args.force,
                             progress=not args.no_progress)
-    except StabilityError as e:
+    except (StabilityError, _io.Locked) as e:  # refused before anything was written
         print(f"liegauge stability: error: {e}", file=sys.stderr)
         return 2
+    except _io.OutputError as e:  # a write failed (full disk, unwritable --out): the message says what is kept
+        print(f"liegauge stability: error: {e}", file=sys.stderr)
+        return 1
     a = res["attrs"]
     print(f"{a['status']}: {res['step']} of {params.steps} steps, wall time {a['wall_time']:.1f} s"
           + (f" — {a['message']}" if a["message"] else ""))
@@ -523,5 +594,5 @@ def main(args):
         final = res["rms"][key][-1] if len(res["rms"][key]) else float("nan")
         print(f"  {key:14s} RMS at t = {res['t'][-1] if len(res['t']) else 0:.4g}: {final:.3e}, "
               f"slope {fit['slope']:+.2f} over t in [{fit['t_from']:.3g}, {fit['t_to']:.3g}]")
-    print(f"run written to {args.out}; plot {res.get('plot')}")
+    print(f"run written to {res['path']}; plot {res.get('plot')}")
     return 0 if a["status"] == "finished" else 1
