@@ -532,12 +532,13 @@ def _steps(text, name="--steps", steps=None):
     """A whole number of steps given as text ("1e8"); ``name`` is the argument named in errors
     (``steps``: the run's --steps, named in the error of --checkpoint-every)."""
     bound = "" if steps is None else f" (at most --steps = {steps} matters: K >= --steps writes only at the end)"
+    msg = f"{name} must be a positive whole number of steps (e.g. 1e6){bound}; got {text!r}"
     try:
         v = float(text)
     except ValueError:
-        raise StabilityError(f"{name} must be a positive whole number of steps (e.g. 1e6){bound}; got {text!r}") from None
+        raise StabilityError(msg) from None
     if not np.isfinite(v) or v != np.floor(v) or v < 1:
-        raise StabilityError(f"{name} must be a positive whole number of steps (e.g. 1e6){bound}; got {text!r}")
+        raise StabilityError(msg)
     return int(v)
 
 
