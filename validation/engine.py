@@ -24,8 +24,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import traceback
 from collections.abc import Callable, Iterable, Iterator
+
+from . import _io
 
 #: statuses that mean the task itself never completed; a resumed study runs these again
 RETRY_STATUSES = frozenset({"worker_lost"})
@@ -62,19 +65,24 @@ def default_workers() -> int:
 class TaskStore:
     """Finished task records, one JSON line per task, appended as each task finishes.
 
-    A process killed in the middle of a write leaves at most one partial last line; :meth:`load`
-    skips lines that do not parse, so that task simply runs again.
+    A process killed in the middle of a write leaves at most one partial last line.
+    :meth:`append` terminates such a torn line before it writes the next record (so the torn
+    line never swallows a good one), and :meth:`load` skips lines that do not parse — that task
+    simply runs again — and counts them in :attr:`skipped`.
     """
 
     def __init__(self, path):
         self.path = os.fspath(path)
+        #: unparsable lines met by the last :meth:`load`
+        self.skipped = 0
 
     def load(self) -> dict:
         """key -> record of the finished tasks (the last record of a key wins)."""
         records = {}
+        self.skipped = 0
         if not os.path.exists(self.path):
             return records
-        with open(self.path, encoding="utf-8") as f:
+        with open(self.path, encoding="utf-8", errors="replace") as f:
             for line in f:
                 line = line.strip()
                 if not line:
@@ -82,17 +90,18 @@ class TaskStore:
                 try:
                     rec = json.loads(line)
                 except json.JSONDecodeError:
-                    continue  # the partial line of an interrupted write
+                    self.skipped += 1  # the partial line of an interrupted write
+                    continue
                 if isinstance(rec, dict) and "key" in rec:
                     records[rec["key"]] = rec
+                else:
+                    self.skipped += 1
         return records
 
     def append(self, record: dict) -> None:
+        """Append one record (flushed and fsynced); :class:`validation._io.OutputError` if it cannot."""
         line = json.dumps(record, separators=(",", ":"), allow_nan=True)
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(line + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        _io.append_line(self.path, line, what=f"record of task {record.get('key', '?')}")
 
     def clear(self) -> None:
         if os.path.exists(self.path):
@@ -125,6 +134,27 @@ def _progress(total, desc, enabled):
 
 
 # -- executors ---------------------------------------------------------------------------------
+#: a dask.distributed address: [scheme://]host:port (distributed.comm's schemes)
+_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):"
+                      r"(?P<port>[^:]*)$")
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` if it has the form of a dask scheduler address ([tcp://]HOST:PORT); else
+    ``ValueError`` naming ``--scheduler``, the value and the form allowed."""
+    allowed = f"expected [SCHEME://]HOST:PORT with SCHEME one of {', '.join(_SCHEMES)} and PORT in 1..65535, " \
+              "e.g. tcp://10.0.0.5:8786"
+    m = _ADDRESS.match(str(address)) if isinstance(address, str) else None
+    if m is None:
+        raise ValueError(f"--scheduler {address!r} is not a dask scheduler address; {allowed}")
+    if m["scheme"] is not None and m["scheme"] not in _SCHEMES:
+        raise ValueError(f"--scheduler {address!r}: unknown scheme {m['scheme']!r}; {allowed}")
+    if not (m["port"].isdigit() and 1 <= int(m["port"]) <= 65535):
+        raise ValueError(f"--scheduler {address!r}: port {m['port']!r} is not a number in 1..65535; {allowed}")
+    return address
+
+
 def run_tasks(
     func: Callable[[dict], dict],
     specs: Iterable[dict],
@@ -146,6 +176,7 @@ def run_tasks(
     if not todo:
         return
     if scheduler:
+        check_scheduler_address(scheduler)
         yield from _run_dask(func, todo, scheduler, progress, desc, connect_timeout)
         return
     workers = default_workers() if workers is None else int(workers)
@@ -205,6 +236,9 @@ def _run_dask(func, todo, address, progress, desc, connect_timeout):
         client = Client(address, timeout=connect_timeout)
     except (OSError, TimeoutError) as e:
         raise RuntimeError(f"cannot reach the dask scheduler at {address!r}: {e}") from None
+    except (ValueError, TypeError, AssertionError) as e:  # distributed's own parse of the address
+        raise RuntimeError(f"--scheduler {address!r} is not a usable dask scheduler address: "
+                           f"{type(e).__name__}: {e}") from None
     token = uuid.uuid4().hex[:8]
     try:
         client.run(_worker_setup)

@@ -55,8 +55,16 @@ def _floor(v):
 
 
 def _save(fig, path):
+    """Render ``fig`` in memory and replace ``path`` atomically (validation._io: unique
+    temporary file, fsync, rename), so a kill or a full disk never leaves a torn image."""
+    import io
+
+    from . import _io
+
     path = pathlib.Path(path)
-    fig.savefig(path, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=110, format=path.suffix.lstrip(".") or "png")
+    _io.write_bytes(path, buf.getvalue(), what="plot")
     return str(path)
 
 

@@ -28,7 +28,8 @@ Top level::
     error = "auto"                 # convergence only: key of reference.score used as the global
                                    # error ("auto": "xi" if present, else the max of R, L, axes)
 
-Unknown keys and wrong types are refused with the key named (``experiment[1].h``).
+Unknown keys and wrong types are refused with the key named (``experiment[1].h``); so is a
+method, step size or tolerance listed twice in one experiment (it would be counted twice).
 """
 
 from __future__ import annotations
@@ -161,6 +162,15 @@ def parse_config(data: dict, source="<config>") -> dict:
                 raise ConfigError(f"{source}: key {where}{key!r} does not apply to kind = {ex['kind']!r}")
         if ex["name"] is None:
             ex["name"] = f"{ex['case']}:{ex['kind']}"
+        # a repeated method or setting would be run once but counted twice (in the fits and tables)
+        for key in ("methods", "h", "tol"):
+            vals = ex[key] or []
+            twice = sorted({str(v) for v in vals if vals.count(v) > 1})
+            if twice:
+                raise ConfigError(
+                    f"{source}: key {where}{key!r} of experiment {ex['name']!r} lists {', '.join(map(repr, twice))} "
+                    f"more than once; list each {'method' if key == 'methods' else 'value'} once"
+                )
         pm = ex["per_method"] if ex["per_method"] is not None else {}
         if not isinstance(pm, dict):
             raise ConfigError(f"{source}: key {where}'per_method' must be a table method = [settings]; got {pm!r}")

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import pathlib
 import time
 
 import numpy as np
 
-from .. import plots
+from .. import _io, plots
 from ..analysis import MIN_LOCAL_SLOPE, ORDER_TOL, PLATEAU_FLOOR, SATURATION, drift_fit, fit_order
 from ..plots import fmt
 from .config import config_hash
@@ -146,24 +145,24 @@ def tidy_rows(records):
 
 
 def _write_csv(path, rows):
+    """The rows as CSV, replacing ``path`` atomically (validation._io)."""
     import csv
+    import io
 
-    if not rows:
-        open(path, "w").close()
-        return
-    cols = list(rows[0])
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
+    buf = io.StringIO(newline="")
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    _io.write_text(path, buf.getvalue(), what="study table")
 
 
 def _write_h5(path, tables):
+    """The tables as HDF5 (built in memory, then replacing ``path`` atomically: validation._io)."""
     import h5py
 
-    tmp = f"{path}.tmp"
-    with h5py.File(tmp, "w") as f:
+    def fill(f):
         f.attrs["schema"] = ("one group per table (tasks: one row per task; samples: one row per task and "
                              "sample time); one dataset per column")
         for name, rows in tables.items():
@@ -178,7 +177,8 @@ def _write_h5(path, tables):
                 else:
                     g.create_dataset(col, data=np.asarray([str(v) for v in vals], dtype=object),
                                      dtype=h5py.string_dtype())
-    os.replace(tmp, path)
+
+    _io.write_bytes(path, _io.h5_bytes(fill), what="study table")
 
 
 def _jsonable(x):
@@ -208,8 +208,8 @@ def write_outputs(out_dir, cfg, exps, records, analysis, total_wall, where, conf
                "long": [{k: v for k, v in row.items() if k != "series"} | {"fits": [
                    {"setting": s["setting"], "energy": s["energy_fit"], "casimir": s["casimir_fit"]}
                    for s in row["series"]]} for row in analysis["long"]]}
-    with open(out_dir / "summary.json", "w", encoding="utf-8") as f:
-        json.dump(_jsonable(summary), f, indent=2, allow_nan=False)
+    _io.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2, allow_nan=False),
+                   what="study summary")
     write_report(out_dir / "report.md", cfg, exps, records, analysis, figures, total_wall, where, config_path)
     return out_dir / "report.md"
 
@@ -331,7 +331,7 @@ def write_report(path, cfg, exps, records, analysis, figures, total_wall, where,
           "- `summary.json` — per case and method: order_fitted, order_declared, fit_range, energy_error_max, "
           "casimir_error_max, wall_time; the fastest table; the long-run slopes.",
           "- `tasks.jsonl` — the finished task records (what a resumed study reuses); `study.json` — the config.", ""]
-    path.write_text("\n".join(L), encoding="utf-8")
+    _io.write_text(path, "\n".join(L), what="study report")
     return path
 
 

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .. import engine
+from .. import _io, engine
 from ..analysis import invariant_errors
 from ..stability import Backend, case_model, case_state0, perturb, status_name
 from .config import DEFAULT_CONFIG, ConfigError, config_hash
@@ -400,40 +400,96 @@ def _task_func(spec, backend=None):
 
 
 # -- the command -------------------------------------------------------------------------------
+#: the files a study writes into its folder (besides the plots, :data:`PLOT_GLOBS`); ``--force``
+#: moves these aside into ``previous-<timestamp>/``
+STUDY_FILES = ("study.json", "tasks.jsonl", "tasks.csv", "results.csv", "results.h5", "summary.json", "report.md")
+PLOT_GLOBS = ("convergence_*.png", "work_precision_*.png", "long_*.png")
+
+
+def _study_files(out_dir):
+    files = [out_dir / n for n in STUDY_FILES if (out_dir / n).exists()]
+    for g in PLOT_GLOBS:
+        files += sorted(out_dir.glob(g))
+    return files
+
+
+def _move_aside(out_dir):
+    """Move the previous study's files into a new ``out_dir/previous-<timestamp>/``; returns it."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    dest = out_dir / f"previous-{stamp}"
+    i = 1
+    while dest.exists():
+        i += 1
+        dest = out_dir / f"previous-{stamp}-{i}"
+    try:
+        dest.mkdir()
+        for f in _study_files(out_dir):
+            f.replace(dest / f.name)
+    except OSError as e:
+        raise _io.OutputError(f"--force: could not move the previous results of {out_dir} into {dest}: "
+                              f"{e.strerror or e}; nothing was deleted") from None
+    return dest
+
+
 def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force=False, backend=None,
               progress=True, config_path=None) -> dict:
-    """Run a study (a checked config) into ``out_dir``; returns dict(report, records, analysis)."""
+    """Run a study (a checked config) into ``out_dir``; returns dict(report, records, analysis, ...).
+
+    The study holds an exclusive lock on its folder (``out_dir/.lock``, :func:`validation._io.exclusive`)
+    for the whole run: a second study on the same folder is refused, naming the holder's pid.  The
+    config is planned (every case, method, step size and reference checked) before anything in the
+    folder changes; ``force`` then moves the previous study's files into ``previous-<timestamp>/``
+    (``moved_to`` in the result) — nothing is deleted.  Every output is replaced atomically.
+    """
     backend = backend or StudyBackend()
     out_dir = pathlib.Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    _io.ensure_dir(out_dir, "--out")
+    if scheduler:
+        engine.check_scheduler_address(scheduler)
+    with _io.exclusive(out_dir, what="study folder", arg="--out"):
+        for name in STUDY_FILES:  # temporaries of killed writers
+            _io.remove_stale_temps(out_dir / name)
+        for f in out_dir.glob(".*.png.*.tmp"):
+            f.unlink(missing_ok=True)
+        if (out_dir / "results.h5.tmp").is_file():  # the fixed temporary name of older versions
+            (out_dir / "results.h5.tmp").unlink()
+        return _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path)
+
+
+def _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path):
     meta_path = out_dir / "study.json"
     store = engine.TaskStore(out_dir / "tasks.jsonl")
     h = config_hash(cfg)
+    previous = store.load()
     if meta_path.exists():
         try:
             old = json.loads(meta_path.read_text())
         except (OSError, json.JSONDecodeError):
             old = {}
-        if old.get("config_hash") != h:
-            if force:
-                store.clear()
-            elif not resume:
-                raise ConfigError(
-                    f"{out_dir} holds a different study ({old.get('name', '?')!r}, config hash "
-                    f"{old.get('config_hash')}); pass --resume to reuse its finished tasks where they match, "
-                    f"--force to discard them, or choose another --out"
-                )
-        elif force:
-            store.clear()
-    elif force:
-        store.clear()
-    elif store.load() and not resume:
+        if old.get("config_hash") != h and not (force or resume):
+            raise ConfigError(
+                f"{out_dir} holds a different study ({old.get('name', '?')!r}, config hash "
+                f"{old.get('config_hash')}); pass --resume to reuse its finished tasks where they match, "
+                f"--force to move them aside (into {out_dir}/previous-<timestamp>/) and start over, "
+                "or choose another --out"
+            )
+    elif previous and not (force or resume):
         raise ConfigError(f"{out_dir} holds task records of an unknown study; pass --resume or --force")
+    # everything is checked before anything in the folder changes: a typo in the config costs nothing
     tasks, exps = plan(cfg, backend)
-    meta_path.write_text(json.dumps({"name": cfg["name"], "config_hash": h, "config": cfg,
-                                     "source": str(config_path) if config_path else None}, indent=2))
+    moved = None
+    if force and (meta_path.exists() or previous or _study_files(out_dir)):
+        moved = _move_aside(out_dir)
+        print(f"--force: moved the previous results of {out_dir} to {moved}", file=sys.stderr)
+        previous, store.skipped = {}, 0
+    if store.skipped:
+        print(f"{store.path}: skipped {store.skipped} unparsable line(s) (a record cut short by a kill or a "
+              "full disk); those tasks run again", file=sys.stderr)
+    _io.write_text(meta_path, json.dumps({"name": cfg["name"], "config_hash": h, "config": cfg,
+                                          "source": str(config_path) if config_path else None}, indent=2),
+                   what="study config")
 
-    done = {k: r for k, r in store.load().items() if r.get("status") not in engine.RETRY_STATUSES}
+    done = {k: r for k, r in previous.items() if r.get("status") not in engine.RETRY_STATUSES}
     by_key = {}
     for t in tasks:
         by_key.setdefault(engine.task_key(t["spec"]), t)
@@ -443,16 +499,21 @@ def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force
         print(f"{out_dir}: {n_reused} of {len(by_key)} tasks already finished; running {len(todo)}", file=sys.stderr)
     t0 = time.perf_counter()
     func = functools.partial(_task_func, backend=backend)
-    for key, rec in engine.run_tasks(func, todo, workers=workers, scheduler=scheduler, progress=progress,
-                                     desc=f"study {cfg['name']}"):
-        rec = dict(rec, key=key, spec=by_key[key]["spec"], finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
-        rec.setdefault("t", [])
-        rec.setdefault("errors", {})
-        rec.setdefault("max", {})
-        for k in ("steps", "rejected", "cpu_time", "wall_time"):
-            rec.setdefault(k, 0)
-        store.append(rec)
-        done[key] = rec
+    kept = (f"the finished tasks recorded in {store.path} are kept; free space (or fix the folder) and run the "
+            "same command again: it reuses them")
+    try:
+        for key, rec in engine.run_tasks(func, todo, workers=workers, scheduler=scheduler, progress=progress,
+                                         desc=f"study {cfg['name']}"):
+            rec = dict(rec, key=key, spec=by_key[key]["spec"], finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+            rec.setdefault("t", [])
+            rec.setdefault("errors", {})
+            rec.setdefault("max", {})
+            for k in ("steps", "rejected", "cpu_time", "wall_time"):
+                rec.setdefault(k, 0)
+            store.append(rec)
+            done[key] = rec
+    except _io.OutputError as e:
+        raise _io.OutputError(f"study stopped: {e}; {kept}") from None
     total = time.perf_counter() - t0
     records = []
     for t in tasks:
@@ -461,7 +522,11 @@ def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force
     analysis = analyse(records, exps, cfg)
     where = f"dask scheduler {scheduler}" if scheduler else \
         f"{workers or engine.default_workers()} local worker process(es)"
-    report_path = write_outputs(out_dir, cfg, exps, records, analysis, total, where,
-                                None if config_path in (None, DEFAULT_CONFIG) else config_path)
+    try:
+        report_path = write_outputs(out_dir, cfg, exps, records, analysis, total, where,
+                                    None if config_path in (None, DEFAULT_CONFIG) else config_path)
+    except _io.OutputError as e:
+        raise _io.OutputError(f"study stopped writing its outputs: {e}; {kept}") from None
     return {"report": report_path, "records": records, "analysis": analysis, "wall_time": total,
-            "n_run": len(todo), "n_reused": len(by_key) - len(todo)}
+            "n_run": len(todo), "n_reused": len(by_key) - len(todo), "moved_to": moved,
+            "skipped_records": store.skipped}
