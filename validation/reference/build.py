@@ -1,9 +1,12 @@
 """Building references: integrate a case with heyoka (double or real128), self-check it
 forward–backward, and store it with its provenance (:func:`build`).
 
-Building never replaces a good file with a failed one: the reference is written to a temporary
-file in the target folder and moved over the old one with ``os.replace`` only after the
-integration, the forward–backward self-check and the write have succeeded.
+Building never replaces a good file with a failed one: the reference is built in memory, written
+to a unique temporary file in the target folder (:func:`validation._io.write_bytes`) and moved over
+the old one with ``os.replace`` only after the integration, the forward–backward self-check, the
+write and a read-back (hash included) have succeeded.  A build holds an exclusive lock on its
+target (``NAME.h5.lock``) from before the integration to the rename, so two builds of one file
+never interleave: the second is refused, naming the first's pid.
 """
 
 from __future__ import annotations
@@ -12,13 +15,12 @@ import builtins
 import datetime as _dt
 import json
 import os
-import tempfile
 from pathlib import Path
 
-import h5py
 import heyoka as hy
 import numpy as np
 
+from .. import _io
 from .. import cases as _cases
 from .. import heyoka_models as hm
 from .library import (
@@ -70,7 +72,8 @@ def build(
 
     ``case_or_name``: a catalogue name or a :class:`validation.cases.Case`.  ``fp``: "double" or
     "real128".  ``n_samples``: dense samples on a uniform grid over [t0, t_end] (default the
-    case's).  ``out``: target file (default ``cache_dir()/<case>.<fp>.h5``).  ``tol``: Taylor
+    case's).  ``out``: target file, or a folder to build ``<case>.<fp>.h5`` in (default
+    ``cache_dir()/<case>.<fp>.h5``).  ``tol``: Taylor
     tolerance (default ``heyoka_models.DEFAULT_TOL``).  ``form``: heyoka form (default the case's,
     else Cartesian for Riemann ellipsoids).  ``constraint_damping``: Baumgarte rate of an
     incompressible model ("auto" or a rate ≥ 0, see ``heyoka_models``; stored as the attribute
@@ -93,8 +96,23 @@ def build(
     compact_mode = system.default_compact_mode if compact_mode is None else bool(compact_mode)
     tol_s = str(hm.DEFAULT_TOL[fp] if tol is None else tol)
     name = _ref_name(case.name, fp)
-    out = Path(out) if out is not None else cache_dir() / f"{name}.h5"
+    if out is None:
+        out = cache_dir() / f"{name}.h5"
+        root = os.environ.get("LIEGAUGE_CACHE")
+        arg = f"$LIEGAUGE_CACHE={root!r}: its references folder" if root else "the reference cache folder"
+    else:
+        arg = "--out"
+        if os.path.isdir(out) or str(out).endswith(("/", os.sep)):
+            out = Path(out) / f"{name}.h5"
+        out = Path(out)
+    _io.ensure_dir(out.parent, arg)
+    with _io.exclusive(out, what="reference file", arg=arg):
+        _io.remove_stale_temps(out)
+        return _build_locked(case, fp, n, t_end, model, y0, form, system, compact_mode, tol_s, name, out,
+                             high_accuracy)
 
+
+def _build_locked(case, fp, n, t_end, model, y0, form, system, compact_mode, tol_s, name, out, high_accuracy):
     t = np.linspace(case.t0, t_end, n)
     try:
         s0 = system.system_state0(y0)
@@ -154,41 +172,33 @@ def build(
     }
     if system.constraint_damping is not None:
         meta["constraint_damping"] = float(system.constraint_damping)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            for k, v in meta.items():
-                f.attrs[k] = v
-            _dataset(f, "t", t)
+
+    def fill(f):
+        for k, v in meta.items():
+            f.attrs[k] = v
+        _dataset(f, "t", t)
+        if fp == "real128":
+            hi, tail = split_quad(run.Y)
+            _dataset(f, "y", hi)
+            _dataset(f, "y_tail", tail)
+        else:
+            _dataset(f, "y", np.asarray(run.Y, dtype=float))
+        _dataset(f, "states", states)
+        if cart is not None and form != "cartesian":
+            _dataset(f, "cartesian", cart)
+        _dataset(f, "state0", y0)
+        g = f.create_group("invariants")
+        for k, v in inv.items():
             if fp == "real128":
-                hi, tail = split_quad(run.Y)
-                _dataset(f, "y", hi)
-                _dataset(f, "y_tail", tail)
+                hi, tail = split_quad(v)
+                _dataset(g, k, hi)
+                _dataset(g, f"{k}_tail", tail)
             else:
-                _dataset(f, "y", np.asarray(run.Y, dtype=float))
-            _dataset(f, "states", states)
-            if cart is not None and form != "cartesian":
-                _dataset(f, "cartesian", cart)
-            _dataset(f, "state0", y0)
-            g = f.create_group("invariants")
-            for k, v in inv.items():
-                if fp == "real128":
-                    hi, tail = split_quad(v)
-                    _dataset(g, k, hi)
-                    _dataset(g, f"{k}_tail", tail)
-                else:
-                    _dataset(g, k, np.asarray(v, dtype=float))
-            f.attrs["sha256"] = _content_hash(f)
-        _read(tmp)  # the file reads back and its hash holds before it replaces anything
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a reference is meant to be shared
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+                _dataset(g, k, np.asarray(v, dtype=float))
+        f.attrs["sha256"] = _content_hash(f)
+
+    # the file reads back and its hash holds before it replaces anything; the mode is the umask's
+    # (a reference is meant to be shared)
+    _io.write_bytes(out, _io.h5_bytes(fill), what=f"reference {name}", check=_read)
     meta, data = _read(out)
     return Reference(out, meta, data, model=model)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time as _time
 
+from .. import _io
 from .. import cases as _cases
 from .. import heyoka_models as hm
 from .build import build
@@ -20,7 +21,9 @@ def add_parser(sub):
     pb = rs.add_parser("build", help="integrate a catalogued case with heyoka and store the reference")
     pb.add_argument("name", help=f"case name ({', '.join(_cases.names())})")
     pb.add_argument("--fp", choices=FP_NAMES, default="double", help="floating-point type (default double)")
-    pb.add_argument("--out", default=None, help="output file (default: the cache folder)")
+    pb.add_argument("--out", default=None,
+                    help="output file, or a folder to build NAME.FP.h5 in (default: the cache folder); the build "
+                    "holds OUT.lock until the file is in place, so a second build of the same file is refused")
     pb.add_argument("--n-samples", type=int, default=None, help="number of dense samples (default: the case's)")
     pb.add_argument("--t-end", type=float, default=None, help="final time (default: the case's)")
     pb.add_argument("--tol", default=None, help="Taylor tolerance (default 1e-16 / 1e-34)")
@@ -65,9 +68,9 @@ def _cli_build(args):
             form=args.form,
             constraint_damping=args.constraint_damping,
         )
-    except (ReferenceError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+    except (ReferenceError, ValueError, _io.OutputError) as e:
+        print(f"liegauge reference build: error: {e}", file=sys.stderr)
+        return 2 if isinstance(e, _io.Locked) else 1
     print(f"built {ref.name} in {_time.perf_counter() - w0:.1f} s -> {ref.path}")
     print(ref.summary())
     return 0
