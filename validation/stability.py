@@ -32,8 +32,14 @@ invariants.
 
 Files
 -----
-``RUN.h5`` (rewritten atomically — a temporary file, then ``os.replace`` — at every checkpoint,
-so a kill never leaves a damaged file):
+``RUN.h5`` (rewritten atomically at every checkpoint — built in memory, written to a unique
+temporary file ``.RUN.h5.XXXX.tmp`` beside it, fsynced, then ``os.replace`` (:mod:`validation._io`) —
+so a kill or a full disk never leaves a damaged file; a full disk stops the run with a message
+naming the intact checkpoint, and ``--resume`` continues from it).  A run holds an exclusive lock
+(``RUN.h5.lock``, holding its pid) from before it reads the file to its last write: a second run
+on the same file, ``--force`` or not, is refused with the holder's pid, and the temporary files of
+killed writers are removed under that lock.  ``--out`` naming a folder writes
+``FOLDER/<case>-<method>-h<h>-N<steps>.h5``.
 
 * attributes: ``format = "liegauge-stability/1"``, case, method, h, steps, ensemble, seed,
   rel_perturbation, perturbation (the text above), checkpoint_every, chunk, samples_per_decade,

@@ -109,7 +109,7 @@ def _kill(proc):
 
 
 def _lock_holder(target):
-    """A child process that takes ``_io.exclusive(target)`` and sleeps until killed; returns it once it holds the lock."""
+    """A child that takes ``_io.exclusive(target)`` and sleeps until killed; returned once it holds the lock."""
     proc = _child(
         "import time\nfrom validation import _io\n"
         f"with _io.exclusive({os.fspath(target)!r}):\n    print('locked', flush=True)\n    time.sleep(600)\n",
@@ -163,7 +163,8 @@ def test_a_second_stability_writer_is_refused_and_the_first_runs_on(tmp_path):
     )
     try:
         _wait_for(lambda: out.exists() and (tmp_path / "run.h5.lock").exists(), proc, "the first checkpoint")
-        with pytest.raises(_io.Locked, match=rf"being written by another run \(pid {proc.pid}, lock file .*run.h5.lock"):
+        held = rf"being written by another run \(pid {proc.pid}, lock file .*run.h5.lock"
+        with pytest.raises(_io.Locked, match=held):
             S.run_stability(PARAMS, out, force=True, backend=FakeBackend(), progress=False, plot=False)
         assert proc.poll() is None  # the first run is still going
         assert proc.wait(DEADLINE) == 0
@@ -203,7 +204,8 @@ def test_a_second_study_on_a_held_folder_is_refused(no_plots, tmp_path, monkeypa
 
 @pytest.mark.heyoka
 @pytest.mark.fault("reference", "`liegauge reference build` of a file another process is building",
-                   "refused with exit 2 before integrating: `being written by another run (pid N`; the file is untouched")
+                   "refused with exit 2 before integrating: `being written by another run (pid N`; the file is "
+                   "untouched")
 def test_a_second_reference_build_is_refused(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("LIEGAUGE_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "ref.h5"
@@ -454,10 +456,11 @@ os.unlink(os.path.join(mnt, 'filler'))
 with contextlib.redirect_stdout(io.StringIO()):
     code2 = main(argv)
 shutil.copy(out, {str(tmp_path / 'resumed.h5')!r})
-json.dump(dict(size=size, code1=code1, err=err.getvalue(), step1=step1, temps=temps, code2=code2), open({str(report)!r}, 'w'))
+rep = dict(size=size, code1=code1, err=err.getvalue(), step1=step1, temps=temps, code2=code2)
+json.dump(rep, open({str(report)!r}, 'w'))
 """
     script = f"import sys; sys.path[:0] = [{HERE!r}, {ROOT!r}]\n" + body
-    r = subprocess.run(["unshare", "-rm", "sh", "-c", f'mount -t tmpfs -o size=1m tmpfs "$0" && exec "$1" -c "$2"',
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", 'mount -t tmpfs -o size=1m tmpfs "$0" && exec "$1" -c "$2"',
                         str(mnt), sys.executable, script], cwd=ROOT, capture_output=True, text=True, timeout=DEADLINE)
     assert r.returncode == 0, r.stderr[-2000:]
     rep = json.loads(report.read_text())
@@ -503,12 +506,13 @@ def test_force_moves_the_previous_results_aside(no_plots, tmp_path, capsys):
 
 
 @pytest.mark.fault("study", "an experiment listing a method (or an h) twice",
-                   "refused: `key experiment[0].'methods' of experiment 'rigid:convergence' lists 'FRK4' more than once`")
+                   "refused: `key experiment[0].'methods' of experiment 'rigid:convergence' lists 'FRK4' more "
+                   "than once`")
 def test_a_method_listed_twice_is_refused():
     cfg = copy.deepcopy(SMALL)
     cfg["experiment"][0]["methods"] = ["FRK4", "FStrang", "FRK4"]
-    with pytest.raises(study.ConfigError,
-                       match=r"experiment\[0\]\.'methods' of experiment 'rigid:convergence' lists 'FRK4' more than once"):
+    twice = r"experiment\[0\]\.'methods' of experiment 'rigid:convergence' lists 'FRK4' more than once"
+    with pytest.raises(study.ConfigError, match=twice):
         study.parse_config(cfg)
     cfg = copy.deepcopy(SMALL)
     cfg["experiment"][0]["h"] = [0.1, 0.05, 0.1]
@@ -576,7 +580,8 @@ def test_unwritable_out_is_a_clear_error(no_plots, tmp_path, monkeypatch, capsys
 
 
 @pytest.mark.heyoka
-@pytest.mark.fault("reference", "`reference build --out DIR`, an unwritable `--out` and an unwritable `$LIEGAUGE_CACHE`",
+@pytest.mark.fault("reference",
+                   "`reference build --out DIR`, an unwritable `--out` and an unwritable `$LIEGAUGE_CACHE`",
                    "DIR gets `NAME.FP.h5`; the unwritable ones exit 1 naming `--out` / `$LIEGAUGE_CACHE`, the path "
                    "and why (`not a folder`, `cannot create the folder`)")
 def test_reference_build_out_folder_and_unwritable_places(tmp_path, monkeypatch, capsys):

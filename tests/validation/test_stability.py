@@ -161,8 +161,11 @@ def test_failure_is_recorded_with_status_and_message(tmp_path):
         S.run_stability(p, tmp_path / "div.h5", resume=True, backend=FakeBackend(), progress=False)
 
 
-@pytest.mark.fault('stability', '`--force --resume` together', 'refused: `--force and --resume contradict each other`; the checkpoint is kept byte for byte')
-@pytest.mark.fault('stability', 'an adaptive method, `--h -0.1`, `--resume` of a missing file, an existing file without `--resume`, a resume with another h', 'each refused with the argument named and the allowed values')
+@pytest.mark.fault('stability', '`--force --resume` together',
+                   'refused: `--force and --resume contradict each other`; the checkpoint is kept byte for byte')
+@pytest.mark.fault('stability', 'an adaptive method, `--h -0.1`, `--resume` of a missing file, an existing file '
+                   'without `--resume`, a resume with another h',
+                   'each refused with the argument named and the allowed values')
 def test_bad_input_is_refused_with_the_valid_names(tmp_path):
     b = FakeBackend()
     with pytest.raises(S.StabilityError, match=r"unknown case 'nope'; valid cases: rigid"):

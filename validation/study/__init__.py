@@ -23,7 +23,18 @@ Every (experiment, method, setting) is one task (a JSON spec, hashed by
 dask cluster (``--scheduler``); each finished task is appended to ``DIR/tasks.jsonl`` at once, so
 an interrupted study, run again, only does the tasks that are missing.  A failing task
 (divergence, chart singularity, an exception) is recorded with its status and message and the
-study goes on.
+study goes on; ``liegauge study`` exits 1 only when every task failed (else 0, with the count of
+failed tasks in its last line).
+
+Outputs are safe against kills, crowds and full disks (:mod:`validation._io`): a study holds an
+exclusive lock on its folder (``DIR/.lock``) for the whole run, so a second study on the same
+folder is refused with the holder's pid; every output (results.csv, tasks.csv, results.h5,
+summary.json, report.md, the plots, study.json) replaces the old one atomically (unique temporary
+file, fsync, rename); a line of ``tasks.jsonl`` torn by a kill is terminated before the next
+record and skipped (and reported) when read.  The config is planned completely before anything in
+the folder changes, and ``--force`` moves the previous study's files into
+``DIR/previous-<timestamp>/`` — nothing is deleted.  A full disk stops the study with the file
+and the reason named; the finished tasks stay in ``tasks.jsonl`` and the same command resumes.
 
 Modules
 -------
