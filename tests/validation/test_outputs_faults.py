@@ -600,7 +600,8 @@ def test_reference_build_out_folder_and_unwritable_places(tmp_path, monkeypatch,
     assert f"$LIEGAUGE_CACHE='{tmp_path / 'file'}'" in err and "cannot create the folder: Not a directory" in err
 
 
-@pytest.mark.fault("study", "a malformed `--scheduler` (`foo`, `tcp://host:abc`, `http://x:1`, `tcp://:8786`)",
+@pytest.mark.fault("study", "a malformed `--scheduler` (`foo`, `tcp://10.0.0.5:abc`, `http://x:1`, `tcp://:8786`, "
+                   "`127.0.0.1:99999`)",
                    "exit 2 before anything runs: `--scheduler '...'` with the form allowed (`[SCHEME://]HOST:PORT`)")
 @pytest.mark.parametrize("bad", ["foo", "tcp://10.0.0.5:abc", "http://x:1", "tcp://:8786", "127.0.0.1:99999"])
 def test_malformed_scheduler_is_a_clear_error(bad, tmp_path, capsys):
