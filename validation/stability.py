@@ -554,6 +554,8 @@ def add_parser(sub):
         help="long-time run of one method: streamed invariant drift, ensembles, checkpoints, resume",
         description="Integrate N fixed steps, streaming the drift of every invariant at log-spaced times to "
         "RUN.h5 (checkpointed; --resume continues bit-for-bit) and plotting it with fitted slopes to RUN.png.",
+        epilog="Exit status: 0 finished, 1 the run stopped (a solver status, or a write failed: the message names "
+        "the intact checkpoint), 2 refused before running (a bad argument, --out held by another run).",
     )
     p.add_argument("--case", required=True, help="case name (see `liegauge reference list`)")
     p.add_argument("--method", required=True, help="fixed-step method name from integrators.METHODS")

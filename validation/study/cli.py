@@ -22,6 +22,8 @@ def add_parser(sub):
         help="compare integrators: cases x methods x step sizes against the reference library",
         description="Run a study (default: the quick study, validation/configs/quick.toml) and write "
         "tasks.csv, results.csv, results.h5, summary.json, report.md and PNG plots to --out.",
+        epilog="Exit status: 0 if at least one task succeeded (the failed ones are counted and listed in "
+        "report.md), 1 if every task failed or an output could not be written, 2 if refused before running.",
     )
     p.add_argument("--config", help="study config (TOML); see validation/configs/ and `validation.study` docs")
     p.add_argument("--quick", action="store_true", help="the quick study (the default)")
