@@ -24,7 +24,8 @@ def test_demo_runs_and_conserves(capsys):
     assert len(changes) == 5 and max(changes) < 1e-9
 
 
-@pytest.mark.fault('CLI', '`liegauge demo --t-end -1 / 0 / nan / inf`', 'refused: `--t-end must be a finite number > 0`')
+@pytest.mark.fault('CLI', '`liegauge demo --t-end -1 / 0 / nan / inf`',
+                   'refused: `--t-end must be a finite number > 0`')
 @pytest.mark.parametrize("bad", ["-1", "0", "nan", "inf"])
 def test_demo_refuses_a_t_end_it_cannot_run(bad, capsys):
     """--t-end must be finite and after t = 0 (backward or NaN runs are refused with the argument named)."""
