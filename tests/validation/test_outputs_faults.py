@@ -240,6 +240,7 @@ def test_a_kill_mid_checkpoint_write_leaves_the_last_checkpoint(tmp_path):
         "            real(fd, data[: len(data) // 2]); os.kill(os.getpid(), signal.SIGKILL)\n"
         "    real(fd, data)\n"
         "_io._write_all = write\n"
+        "S.FLUSH_SECONDS = float('inf')\n"  # checkpoints at the multiples of 200 only (not after a slow import)
         f"S.run_stability({PARAMS_SRC}, {str(out)!r}, backend=FakeBackend(), progress=False, plot=False)\n"
     )
     assert proc.wait(DEADLINE) == -signal.SIGKILL
@@ -340,6 +341,7 @@ def test_a_torn_line_never_costs_the_next_record(no_plots, tmp_path, capsys):
                    "file left; `--resume` afterwards finishes bit-for-bit")
 def test_a_full_disk_stops_a_stability_run_with_the_checkpoint_intact(tmp_path, monkeypatch):
     out = tmp_path / "cut.h5"
+    monkeypatch.setattr(S, "FLUSH_SECONDS", float("inf"))  # checkpoints at the multiples of 200 only
     failed = _failing_write(monkeypatch, ".cut.h5.", after=3)  # writes: step 0, 200, 400, then 600 fails
     with pytest.raises(_io.OutputError) as e:
         S.run_stability(PARAMS, out, backend=FakeBackend(), progress=False, plot=False)
@@ -429,6 +431,7 @@ from test_study_fakes import FakeBackend
 from validation import stability as S
 from validation.cli import main
 S.Backend = FakeBackend  # the CLI's backend: the fake integrator
+S.FLUSH_SECONDS = float('inf')  # checkpoints at the multiples of 200 only
 mnt, out = {str(mnt)!r}, {str(mnt / 'run.h5')!r}
 p = {PARAMS_SRC}
 try:
