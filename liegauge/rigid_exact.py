@@ -7,9 +7,8 @@ algorithm 903 is their Fortran code).  Their Prop. 2.1 carries published sign er
 formula below is derived here in this package's conventions (``liegauge.rigid_body``: y = (R, L),
 ``L̇ = L × ω``, ``Ṙ = hat(ω) R`` with the paper's hat, so R maps laboratory to body vectors and
 the laboratory momentum ``m = Rᵗ L`` is constant) and checked by the tests against the equations
-of motion, the invariants and heyoka real128 references.  The elliptic functions are scipy's
-(``ellipj``, and Carlson's ``elliprf``/``elliprj`` for Π) and, for the constants, mpmath's
-(``ellipk``, ``ellipf``, ``ellippi``).
+of motion, the invariants and heyoka real128 references.  The elliptic functions are scipy's:
+``ellipj``, ``ellipkinc``, and Carlson's ``elliprf``/``elliprj`` for Π.
 
 Derivation (sorted moments I1 ≤ I2 ≤ I3; E = 2T = Σ L_i²/I_i, G² = |L|²).
 
@@ -60,10 +59,12 @@ Steady rotations (L along a principal axis: ω ∥ L, which includes every state
 body) have L constant and R(t) = exp(−t [ω]ₓ) R(0), the rotation by −|ω| t about ω.  The
 separatrix D = 0 with L off the middle axis (the homoclinic orbits, m = 1) is refused.
 
-Precision: the constants (λ, K, Π(n), u0, Π(n; φ0), G/I_a, c_ψ/λ) are computed once per
-initial state in 34-digit arithmetic (mpmath) and the secular parts of the phases (linear in t)
-in extended precision, so the error stays at a few ε for all t instead of growing like ε·t
-(against heyoka real128 at t = 1000: 1.9e-15; with everything in double it was 2.8e-13).
+Precision: the constants that multiply t (λ, K, Π(n), G/I_a, c_ψ/λ) are computed once per
+initial state in extended precision (numpy longdouble: 64-bit mantissa on x86-64; K and Π(n) by
+the trapezoidal rule, :func:`complete_integrals`), and so are the secular parts of the phases,
+so the error stays at a few ε for all t instead of growing like ε·t (against heyoka real128 at
+t = 1000: 1.9e-15; with Π(n) in double alone it was 2.7e-13).  On a platform whose longdouble is
+a double (Windows, some ARM) the error grows like ε·t again.
 """
 
 from __future__ import annotations
@@ -107,14 +108,24 @@ def _rotz(psi):
     return Z
 
 
+def _cross(u, v):
+    w = np.empty(np.broadcast_shapes(np.shape(u), np.shape(v)))
+    w[..., 0] = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
+    w[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
+    w[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    return w
+
+
 def _frame(L, G, a):
-    """P with rows (a × l, a − (a·l) l, l)/… for l = L/G (see the module docstring)."""
+    """P with rows (a × l, a − (a·l) l, l)/ρ… for l = L/G (see the module docstring)."""
     l = L / G
     al = l @ a
-    rho = np.sqrt(np.maximum(1.0 - al * al, 0.0))
-    p1 = np.cross(a, l) / rho[..., None]
-    p2 = (a - al[..., None] * l) / rho[..., None]
-    return np.stack([p1, p2, l], axis=-2)
+    rho = np.sqrt(np.maximum(1.0 - al * al, 0.0))[..., None]
+    P = np.empty(np.shape(l)[:-1] + (3, 3))
+    P[..., 0, :] = _cross(a, l) / rho
+    P[..., 1, :] = (a - al[..., None] * l) / rho
+    P[..., 2, :] = l
+    return P
 
 
 def _rotation(axis_angle):
@@ -128,57 +139,85 @@ def _rotation(axis_angle):
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-def _constants(I, L0):
-    """The constants of the solution from (I, L0), in 34-digit arithmetic (mpmath) from the exact
-    binary values of the input, so that their rounding to the output precision is the only error:
-    λ, K(m), Π(n | m), u0 = F(φ0 | m), Π(n; φ0 | m), G/I_a and c_ψ/λ are kept as longdouble
-    (they multiply t), the bounded ones as double.  A one-time cost of ~1 ms per initial state."""
-    import mpmath as mpm
+_LD = np.longdouble
+#: π in extended precision (np.pi is a double)
+_PI = np.arctan2(_LD(0.0), _LD(-1.0))
 
+
+def complete_integrals(n, m):
+    """K(m) and Π(n | m) in extended precision (numpy longdouble): the trapezoidal rule on the
+    periodic integrands (1 − m sin²θ)^(−1/2) and that over (1 − n sin²θ), whose error falls
+    exponentially with the number of points (Trefethen & Weideman, SIAM Rev. 56 (2014) 385,
+    Thm 3.2; the strip of analyticity shrinks as m → 1 or n → −∞, so the rule doubles its points
+    until two estimates agree to 8 units of the last place).  Used only where a double is not
+    enough: these two constants multiply t (see the module docstring); m < 1, n ≤ 0.  The tests
+    check them against mpmath at 30 digits."""
+    n, m = _LD(n), _LD(m)
+    tol = 8 * np.finfo(_LD).eps
+    prev = None
+    N = 32
+    while N <= 1 << 22:
+        th = (2 * _PI / N) * np.arange(N, dtype=_LD)
+        s2 = (1 - np.cos(th)) / 2  # sin²(θ/2) over a full period of θ/2 ∈ [0, π)
+        f = 1 / np.sqrt(1 - m * s2)
+        K = np.sum(f) * _PI / (2 * N)
+        P = np.sum(f / (1 - n * s2)) * _PI / (2 * N)
+        if prev is not None and abs(K - prev[0]) <= tol * K and abs(P - prev[1]) <= tol * abs(P):
+            return K, P
+        prev = (K, P)
+        N *= 2
+    raise ExactFlowError(f"the complete elliptic integrals did not converge for m = {float(m)!r}, n = {float(n)!r} "
+                         "(the state is too close to the separatrix)")
+
+
+def _constants(I, L0):
+    """The constants of the solution from (I, L0), from the exact binary values of the input in
+    extended precision (longdouble), so that their rounding to double is the only error: λ, K(m),
+    Π(n | m), G/I_a and c_ψ/λ, which multiply t, are kept as longdouble; the bounded ones
+    (u0 = F(φ0 | m) by scipy's ``ellipkinc``, Π(n; φ0 | m), A_i, m, n) as double."""
     order = np.argsort(I, kind="stable")
     sgn = int(round(np.linalg.det(np.eye(3)[order])))  # parity of the sorting permutation
-    with mpm.workdps(34):
-        i1, i2, i3 = (mpm.mpf(float(v)) for v in I[order])
-        x1, x2, x3 = (mpm.mpf(float(v)) for v in L0[order])
-        G2 = x1 * x1 + x2 * x2 + x3 * x3
-        E = x1 * x1 / i1 + x2 * x2 / i2 + x3 * x3 / i3
-        GmE1, E3mG, D = G2 - E * i1, E * i3 - G2, G2 - E * i2
-        if abs(D) <= SEPARATRIX_TOL * G2 * (i3 - i1) / i2:
-            raise ExactFlowError(
-                f"the state lies on the separatrix of the free rigid body (G² − 2T·I2 = {float(D):.3g}, "
-                f"relative {float(D / G2):.3g}; the homoclinic orbit has m = 1 and an infinite period): the "
-                "exact flow is not evaluated there; use a splitting method (e.g. method='Strang'), or move "
-                "the state off it"
-            )
-        G = mpm.sqrt(G2)
-        if D > 0:  # about the axis of I3
-            A = (mpm.sqrt(i1 * E3mG / (i3 - i1)), mpm.sqrt(i2 * E3mG / (i3 - i2)), mpm.sqrt(i3 * GmE1 / (i3 - i1)))
-            lam = sgn * mpm.sqrt((i3 - i2) * GmE1 / (i1 * i2 * i3))
-            m = (i2 - i1) * E3mG / ((i3 - i2) * GmE1)
-            sig = 1 if x3 > 0 else -1
-            # u0: cn u0 = x1/A1, sn u0 = σ x2/A2 (the amplitude φ0: sin φ0 = sn u0, cos φ0 = cn u0)
-            phi0 = mpm.atan2(sig * x2 / A[1], x1 / A[0])
-            n = -i3 * (i2 - i1) / (i1 * (i3 - i2))
-            axis, Ia, c_psi = order[2], i3, -G * (i3 - i1) / (i1 * i3)
-        else:  # about the axis of I1
-            A = (mpm.sqrt(i1 * E3mG / (i3 - i1)), mpm.sqrt(i2 * GmE1 / (i2 - i1)), mpm.sqrt(i3 * GmE1 / (i3 - i1)))
-            lam = sgn * mpm.sqrt((i2 - i1) * E3mG / (i1 * i2 * i3))
-            m = (i3 - i2) * GmE1 / ((i2 - i1) * E3mG)
-            sig = 1 if x1 > 0 else -1
-            phi0 = mpm.atan2(sig * x2 / A[1], x3 / A[2])
-            n = -i1 * (i3 - i2) / (i3 * (i2 - i1))
-            axis, Ia, c_psi = order[0], i1, G * (i3 - i1) / (i1 * i3)
-
-        def long(x):
-            return np.longdouble(mpm.nstr(x, 30, min_fixed=1, max_fixed=0))
-
-        return dict(
-            order=order, axis=int(axis), pos=bool(D > 0), sig=float(sig), m=float(m), n=float(n),
-            A=tuple(float(v) for v in A), G=float(G),
-            lam=long(lam), K=long(mpm.ellipk(m)), u0=long(mpm.ellipf(phi0, m)),
-            Pi_full=long(mpm.ellippi(n, m)), Pi_0=long(mpm.ellippi(n, phi0, m)),
-            G_Ia=long(G / Ia), cl=long(c_psi / lam), two_pi=long(2 * mpm.pi),
+    i1, i2, i3 = (_LD(v) for v in I[order])
+    x1, x2, x3 = (_LD(v) for v in L0[order])
+    G2 = x1 * x1 + x2 * x2 + x3 * x3
+    # the differences as sums of terms of one sign each where possible (G² − E I1 ≥ 0, E I3 − G² ≥ 0)
+    GmE1 = x2 * x2 * (1 - i1 / i2) + x3 * x3 * (1 - i1 / i3)
+    E3mG = x1 * x1 * (i3 / i1 - 1) + x2 * x2 * (i3 / i2 - 1)
+    D = x1 * x1 * (1 - i2 / i1) + x3 * x3 * (1 - i2 / i3)
+    if abs(D) <= SEPARATRIX_TOL * G2 * (i3 - i1) / i2:
+        raise ExactFlowError(
+            f"the state lies on the separatrix of the free rigid body (G² − 2T·I2 = {float(D):.3g}, "
+            f"relative {float(D / G2):.3g}; the homoclinic orbit has m = 1 and an infinite period): the "
+            "exact flow is not evaluated there; use a splitting method (e.g. method='Strang'), or move "
+            "the state off it"
         )
+    G = np.sqrt(G2)
+    if D > 0:  # about the axis of I3
+        A = (np.sqrt(i1 * E3mG / (i3 - i1)), np.sqrt(i2 * E3mG / (i3 - i2)), np.sqrt(i3 * GmE1 / (i3 - i1)))
+        lam = sgn * np.sqrt((i3 - i2) * GmE1 / (i1 * i2 * i3))
+        m = (i2 - i1) * E3mG / ((i3 - i2) * GmE1)
+        sig = 1 if x3 > 0 else -1
+        # u0: cn u0 = x1/A1, sn u0 = σ x2/A2 (the amplitude φ0: sin φ0 = sn u0, cos φ0 = cn u0)
+        phi0 = np.arctan2(sig * x2 / A[1], x1 / A[0])
+        n = -i3 * (i2 - i1) / (i1 * (i3 - i2))
+        axis, Ia, c_psi = order[2], i3, -G * (i3 - i1) / (i1 * i3)
+    else:  # about the axis of I1
+        A = (np.sqrt(i1 * E3mG / (i3 - i1)), np.sqrt(i2 * GmE1 / (i2 - i1)), np.sqrt(i3 * GmE1 / (i3 - i1)))
+        lam = sgn * np.sqrt((i2 - i1) * E3mG / (i1 * i2 * i3))
+        m = (i3 - i2) * GmE1 / ((i2 - i1) * E3mG)
+        sig = 1 if x1 > 0 else -1
+        phi0 = np.arctan2(sig * x2 / A[1], x3 / A[2])
+        n = -i1 * (i3 - i2) / (i3 * (i2 - i1))
+        axis, Ia, c_psi = order[0], i1, G * (i3 - i1) / (i1 * i3)
+    m = min(max(m, _LD(0)), _LD(1))
+    K, Pi_full = complete_integrals(n, m)
+    md, nd, phi0d = float(m), float(n), float(phi0)
+    return dict(
+        order=order, axis=int(axis), pos=bool(D > 0), sig=float(sig), m=md, n=nd,
+        A=tuple(float(v) for v in A), G=float(G),
+        lam=lam, K=K, u0=_LD(sp.ellipkinc(phi0d, md)), Pi_full=Pi_full, Pi_0=_LD(elliptic_pi(nd, phi0d, md)),
+        G_Ia=G / Ia, cl=c_psi / lam, two_pi=2 * _PI,
+    )
 
 
 def free_rigid_body_flow(inertia, R0, L0, t):
@@ -196,7 +235,7 @@ def free_rigid_body_flow(inertia, R0, L0, t):
     if G2 == 0.0:  # at rest
         return np.broadcast_to(R0, t.shape + (3, 3)).copy(), np.zeros(t.shape + (3,))
     w0 = L0 / I
-    if np.linalg.norm(np.cross(L0, w0)) <= 1e-15 * np.sqrt(G2) * np.linalg.norm(w0):
+    if np.linalg.norm(_cross(L0, w0)) <= 1e-15 * np.sqrt(G2) * np.linalg.norm(w0):
         # steady rotation about a principal axis: L constant, Ṙ Rᵗ = −[ω]ₓ
         R = _rotation(-t[..., None] * w0) @ R0
         return R, np.broadcast_to(L0, t.shape + (3,)).copy()

@@ -177,3 +177,17 @@ def test_agrees_with_a_real128_reference_at_t_1000(tmp_path):
     R, L = free_rigid_body_flow(ref.model.inertia, y0[:9].reshape(3, 3), y0[9:], ref.t)
     Y = np.concatenate([R.reshape(-1, 9), L], axis=1)
     assert np.max(np.abs(Y - ref.states)) <= 1e-13
+
+
+def test_complete_integrals_in_extended_precision_against_mpmath():
+    """K(m) and Π(n | m) by the trapezoidal rule in longdouble against mpmath at 30 digits: relative
+    32 ulp of longdouble (~3.5e-18 on x86-64, where a double would give only 1e-16), including the
+    slowly converging corners m → 1 and n → −∞."""
+    from liegauge.rigid_exact import complete_integrals
+
+    mpmath.mp.dps = 30
+    ulp = np.finfo(np.longdouble).eps
+    for n, m in ((-0.3, 0.2), (-5.0, 0.9), (0.0, 0.5), (-0.01, 0.999), (-400.0, 0.3), (-1.7, 0.0)):
+        K, P = complete_integrals(n, m)
+        assert abs(float((mpmath.mpf(str(K)) - mpmath.ellipk(m)) / mpmath.ellipk(m))) <= 32 * ulp, (n, m)
+        assert abs(float((mpmath.mpf(str(P)) - mpmath.ellippi(n, m)) / mpmath.ellippi(n, m))) <= 32 * ulp, (n, m)
