@@ -236,7 +236,8 @@ SMALL = {
 }
 
 
-def test_interrupted_study_resumes_without_redoing_tasks(tmp_path):
+def test_interrupted_study_resumes_without_redoing_tasks(tmp_path, monkeypatch):
+    monkeypatch.setattr(study.tasks, "MIN_TIMING", 0.0)  # one solve call per timed task: the counts below
     cfg = study.parse_config(SMALL)
     calls = tmp_path / "calls.txt"
     with pytest.raises(KeyboardInterrupt):
@@ -258,7 +259,8 @@ def test_interrupted_study_resumes_without_redoing_tasks(tmp_path):
     assert count_calls(calls2) <= n_missing + 2 and len(res3["records"]) == 6  # all reused
 
 
-def test_a_folder_with_another_study_is_refused_unless_resume_or_force(tmp_path):
+def test_a_folder_with_another_study_is_refused_unless_resume_or_force(tmp_path, monkeypatch):
+    monkeypatch.setattr(study.tasks, "MIN_TIMING", 0.0)  # one solve call per timed task: the counts below
     out = tmp_path / "s"
     study.run_study(study.parse_config(SMALL), out, workers=1, backend=FakeBackend(), progress=False)
     other = copy.deepcopy(SMALL)

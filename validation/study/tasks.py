@@ -24,7 +24,13 @@ from .report import analyse, write_outputs
 
 #: bump when a task's computation changes, so old records are not reused
 TASK_VERSION = 1
-#: tasks faster than this are timed ``timing_repeats`` times and the minimum kept (timer noise)
+#: shortest timed batch (s): a run is repeated back to back until its batch lasts this long, and
+#: the time of a run is the batch's mean.  Measured on this project's 2-core machine under load
+#: (load average 4.6-4.9, other sessions' test suites running) on the quick study's rigid-body RK4
+#: run at h = 0.1 (0.49 ms of CPU a run), as the spread of the CPU time per run around its median:
+#: single runs p10 -7 %, p90 +63 %, max +199 % (the timer itself resolves 1 ns and costs 0.4 us a
+#: call: the noise is the machine's other work); batches of >= 0.1 s -5 % / +9 % / +20 %; batches
+#: of >= 0.2 s -3 % / +3 % / +5 %, and the minimum over 3 such batches varied by 5 %.
 MIN_TIMING = 0.2
 
 
@@ -331,13 +337,24 @@ def run_task(spec: dict, backend=None) -> dict:
     if warm not in _WARM:  # the first call compiles (numba / LLVM): keep that out of the timing
         _run_once(backend, case, y0, np.array([_warm_t(spec, times)]), spec)
         _WARM.add(warm)
-    best = None
+    best, spent = None, 0.0
     for _ in range(spec["timing_repeats"]):
+        # one batch: the run repeated back to back until the batch lasts MIN_TIMING; the time of a
+        # run is the batch's mean, and the fastest of timing_repeats batches is kept.  A run so long
+        # that the batches so far have lasted timing_repeats * MIN_TIMING is far above the noise:
+        # more batches would only cost (the quick study's slowest run takes seconds).
+        runs = 0
         c0, w0 = time.process_time(), time.perf_counter()
-        res = _run_once(backend, case, y0, times, spec)
-        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        while True:
+            res = _run_once(backend, case, y0, times, spec)
+            runs += 1
+            wall = time.perf_counter() - w0
+            if wall >= MIN_TIMING or res["status"] != "success":
+                break
+        spent += wall
+        cpu, wall = (time.process_time() - c0) / runs, wall / runs
         best = (cpu, wall) if best is None else (min(best[0], cpu), min(best[1], wall))
-        if wall >= MIN_TIMING or res["status"] != "success":
+        if res["status"] != "success" or spent >= spec["timing_repeats"] * MIN_TIMING:
             break
     rec = {"status": res["status"], "message": res["message"], "steps": res["steps"],
            "implementation": res.get("implementation", ""),
