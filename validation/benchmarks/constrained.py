@@ -1,6 +1,6 @@
 """Per-step cost of the compiled constrained splitting (issue 10), against the compiled Riemann ellipsoid.
 
-    python -m validation.benchmarks.constrained                 # 9 interleaved repetitions, ~30 s
+    python -m validation.benchmarks.constrained                 # 9 interleaved repetitions, ~10 s
     python -m validation.benchmarks.constrained --repeats 15 --min-time 0.3
 
 Target (issue 10, "One compiled implementation of every model"): the Strang step of the

@@ -8,7 +8,7 @@ Top level::
     description = "..."            # str
     max_steps = 10_000_000         # int > 0: step budget of one task (a step size needing more is refused)
     energy_targets = [1e-6, 1e-10] # floats in (0, 1): targets of the "fastest" table
-    timing_repeats = 3             # int > 0: a task faster than 0.2 s is timed this many times (minimum kept)
+    timing_repeats = 3             # int > 0: batches of back-to-back runs, each >= MIN_TIMING, fastest kept
     reference_fp = "real128"       # "double" | "real128": precision of a reference that must be built
     reference_samples = 1001       # int > 1: sample count of a reference that must be built
                                    # (default: the case's own, validation.cases)

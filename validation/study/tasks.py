@@ -23,7 +23,7 @@ from .config import DEFAULT_CONFIG, ConfigError, config_hash
 from .report import analyse, write_outputs
 
 #: bump when a task's computation changes, so old records are not reused
-TASK_VERSION = 1
+TASK_VERSION = 2  # 2: timings are batches of back-to-back runs lasting >= MIN_TIMING (a record of 1 is re-run)
 #: shortest timed batch (s): a run is repeated back to back until its batch lasts this long, and
 #: the time of a run is the batch's mean.  Measured on this project's 2-core machine under load
 #: (load average 4.6-4.9, other sessions' test suites running) on the quick study's rigid-body RK4
