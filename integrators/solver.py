@@ -98,6 +98,24 @@ def get_method(method) -> Method:
 # --------------------------------------------------------------------------------------------
 
 
+def _check_model(model):
+    """TypeError unless ``model`` is an instance with the ``System`` protocol's methods
+    (``integrators.protocols.System``): not None, not a class."""
+    if model is None:
+        raise TypeError("model must be a model instance (e.g. liegauge.RiemannEllipsoid(potential=...)); got None")
+    if isinstance(model, type):
+        raise TypeError(
+            f"model must be a model instance, not the class {model.__name__}: call it first, "
+            f"e.g. {model.__name__}(...)"
+        )
+    missing = [a for a in ("check_state", "n_state") if getattr(model, a, None) is None]
+    if missing:
+        raise TypeError(
+            f"model must implement the integrators.protocols.System protocol (n_state, rhs, check_state, energy); "
+            f"{type(model).__name__} object {model!r} has no {', '.join(missing)}"
+        )
+
+
 def _finite_float(name, v):
     try:
         x = float(v)
@@ -461,6 +479,7 @@ def solve(
     sized before the run: more than ``MAX_OUTPUT_FRACTION`` of the memory available raises
     ``ValueError`` naming ``save_every``/``save_at``/``h``.
     """
+    _check_model(model)
     key = _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
                       check_frames, project)
     problem = _SET_UPS.get(key) if key is not None else None

@@ -374,6 +374,7 @@ class Equilibrium:
         ``volume`` attribute if it has one — ``IncompressibleRiemannEllipsoid`` — else 1, i.e. ā = R0);
         frequencies are multiplied by √(πGρ) = √(3 G M/(4 R0³ a1a2a3)) (self-gravity; the model's
         potential must contain a SelfGravity term) or √(k/m) (harmonic; a Harmonic term)."""
+        _check_model(model, f"the {self.kind} equilibrium")
         if volume is None:
             volume = getattr(model, "volume", None)
         volume = 1.0 if volume is None else float(volume)
@@ -444,6 +445,20 @@ class Equilibrium:
         vector of ``model.cartesian_rhs``."""
         rel = self.in_model_units(model, volume)
         return rel.cartesian(flat=flat)
+
+
+def _check_model(model, what):
+    """``model`` must be a ``RiemannEllipsoid`` instance (or a subclass: the incompressible and
+    constrained ones): an equilibrium's state has axes, ω and λ, which only those models carry."""
+    if isinstance(model, type):
+        raise TypeError(f"{what} needs a model instance, e.g. lg.RiemannEllipsoid(potential=...); got the class "
+                        f"{model.__name__} itself")
+    if not isinstance(model, RiemannEllipsoid):
+        raise TypeError(
+            f"{what} is a state of a Riemann ellipsoid (axes a, rotation ω, internal circulation λ); got a model "
+            f"of type {type(model).__name__} ({model!r}). Pass a RiemannEllipsoid, IncompressibleRiemannEllipsoid "
+            "or ConstrainedRiemannEllipsoid whose potential has the matching term (SelfGravity or Harmonic)."
+        )
 
 
 def _find_term(potential, cls, attr, what):
@@ -732,6 +747,7 @@ class RelativeEquilibrium:
         With ``check=True`` (only when no perturbation is given) raises ``ValueError`` unless the
         state is an equilibrium of ``model``: max|ṗ| ≤ 1e-9 max|∂V/∂a| (round-off of the closed forms
         and the 1e-12 solves is ~1e-14)."""
+        _check_model(model, "a relative equilibrium")
         a = np.array(self.axes, dtype=float)
         perturbed = any(x is not None for x in (da, adot, domega, dlam))
         if da is not None:

@@ -31,15 +31,26 @@ def _axes(a):
     return a
 
 
+def _number(name, value, allowed):
+    """``float(value)`` for a real number (not a bool, a string or an array of several), else a
+    ``ValueError`` naming the parameter, the value and what is ``allowed``."""
+    if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
+        raise ValueError(f"{name} must be {allowed}; got {value!r} ({type(value).__name__})")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {allowed}; got {value!r} ({type(value).__name__})") from None
+
+
 def _positive(name, value):
-    value = float(value)
+    value = _number(name, value, "a positive finite number")
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive finite number; got {value!r}")
     return value
 
 
 def _nonnegative(name, value):
-    value = float(value)
+    value = _number(name, value, "a finite number >= 0")
     if not np.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0; got {value!r}")
     return value
@@ -61,7 +72,7 @@ def _positive_axes(a):
 
 
 def _finite(name, value):
-    value = float(value)
+    value = _number(name, value, "a finite number")
     if not np.isfinite(value):
         raise ValueError(f"{name} must be finite; got {value!r}")
     return value

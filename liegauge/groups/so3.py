@@ -124,14 +124,39 @@ def exp(w):
     return _kern.so3_exp(_vec(w))  # the compiled Rodrigues kernel (liegauge.kernels._rodrigues)
 
 
-def log(R):
+#: ‖RᵗR − I‖_F above which ``log`` refuses its argument.  The frames of the classical (non-Lie)
+#: methods leave SO(3) by their local error (RK4 and DOP853 frames are compared with ``log`` by
+#: ``validation.reference.compare``), so this is far above round-off; it is far below the defect of
+#: anything that is not near a rotation (2I: 5.2, a reflection has det −1).  For a defect d the
+#: returned angle is off by O(d).
+LOG_TOL = 1e-4
+
+
+def log(R, tol=LOG_TOL, name="R"):
     """Principal logarithm, θ ∈ [0, π]: ``exp(log(R)) = R``.
+
+    ``R`` must be a rotation: ``ValueError`` (naming ``name``, the defect ‖RᵗR − I‖_F, det R and
+    ``tol``) if ‖RᵗR − I‖_F > ``tol`` (``LOG_TOL``) or det R ≤ 0 — the formulas below read an
+    angle out of any matrix, so a non-rotation would silently get an answer.  A matrix holding
+    NaN or inf (e.g. a failed run's saved state) gives NaN, as every other verb does.
 
     θ is computed with ``atan2(|vee(R - Rᵗ)|/2, (tr R - 1)/2)`` (well conditioned everywhere);
     near θ = π the axis is read from the symmetric part ``(R + Rᵗ)/2 = cos θ I + (1 - cos θ) n nᵗ``
     and its sign from the antisymmetric part, because ``sin θ → 0`` there.
     """
-    R = _mat(R)
+    R = _mat(R, name)
+    finite = np.all(np.isfinite(R), axis=(-2, -1))
+    with np.errstate(invalid="ignore"):
+        d = orthogonality_defect(R)
+        det = np.linalg.det(np.where(finite[..., None, None], R, _I3))
+    bad = finite & ~((d <= tol) & (det > 0))
+    if np.any(bad):
+        i = np.unravel_index(int(np.argmax(bad)), bad.shape) if bad.ndim else ()
+        raise ValueError(
+            f"log: {name}{[int(x) for x in i] if i else ''} is not a rotation: ‖{name}ᵗ{name} − I‖_F = {float(d[i]):.3g} (tolerance "
+            f"{tol:g}) and det {name} = {float(det[i]):.3g} (must be +1). log is defined on SO(3) only; pass a "
+            "rotation matrix (e.g. liegauge.SO3.exp(w)), or re-orthogonalise a frame that drifted (its polar factor U Vᵗ from the SVD)"
+        )
     v = vee(R)  # = (sin θ) n  for R = exp(θ n)
     s = np.linalg.norm(v, axis=-1)
     c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
