@@ -60,8 +60,13 @@ class Stepper:
         raise NotImplementedError
 
 
+class MethodNotApplicable(ValueError):
+    """The method does not apply to this model (raised by ``make_stepper``); ``solve`` adds the
+    methods of the registry that do apply to the message."""
+
+
 def require(model, attrs, method_name, what):
     """ValueError unless ``model`` has every attribute in ``attrs``."""
     missing = [a for a in attrs if getattr(model, a, None) is None]
     if missing:
-        raise ValueError(f"method {method_name} needs {what}; model {type(model).__name__} has no {', '.join(missing)}")
+        raise MethodNotApplicable(f"method {method_name} needs {what}; model {type(model).__name__} has no {', '.join(missing)}")

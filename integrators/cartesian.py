@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import Method, Stepper
+from ._base import Method, MethodNotApplicable, Stepper
 from .plans import compose_plan, strang_plan
 
 #: the two exactly solvable parts of the Cartesian form; Störmer–Verlet's default order is
@@ -39,9 +39,15 @@ def check_cartesian(method_name, model):
         if getattr(model, a, None) is None
     ]
     if missing:
-        raise ValueError(
+        raise MethodNotApplicable(
             f"method {method_name} works on the Cartesian form m ξ̈ = −∂V/∂ξ; model {type(model).__name__} "
             f"has no {', '.join(missing)} (only the Riemann ellipsoid has a Cartesian form)"
+        )
+    why = getattr(model, "cartesian_splitting_refusal", None)  # protocols.CartesianSystem
+    if why:
+        raise MethodNotApplicable(
+            f"method {method_name} splits the Cartesian form into an exact drift and an exact kick by a force "
+            f"F(ξ) of ξ alone; it does not apply to model {type(model).__name__}: {why}"
         )
 
 

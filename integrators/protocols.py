@@ -66,6 +66,10 @@ class CartesianSystem(Protocol):
     (Störmer–Verlet and its compositions)."""
 
     m: float
+    #: optional: None (the default), or the sentence why the drift/kick splitting does not apply
+    #: (a force that depends on the velocity, e.g. a constraint multiplier): the methods are then
+    #: refused at set-up with it
+    cartesian_splitting_refusal: str | None
 
     def cartesian_force(self, x: np.ndarray) -> np.ndarray: ...
 

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from . import tableaux as T
-from ._base import Method
+from ._base import Method, MethodNotApplicable
 from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
@@ -82,6 +82,18 @@ def method_table_markdown() -> str:
     for name, order, kind, stages, adaptive, ref in method_table():
         lines.append(f"| {name} | {order} | {kind} | {stages} | {'yes' if adaptive else 'no'} | {ref} |")
     return "\n".join(lines)
+
+
+def applicable_methods(model, y0):
+    """Names of the methods of :data:`METHODS` whose ``make_stepper`` accepts ``model`` (at ``y0``)."""
+    names = []
+    for name, m in METHODS.items():
+        try:
+            m.make_stepper(model, y0, 0.01, None)
+        except ValueError:
+            continue
+        names.append(name)
+    return names
 
 
 def get_method(method) -> Method:
@@ -389,7 +401,11 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         if h is None:
             raise ValueError(f"method {meth.name} has a fixed step: pass h= (a positive step size)")
 
-    stepper = meth.make_stepper(model, y0, h if h is not None else (t_end - t0) / 100, order)
+    try:
+        stepper = meth.make_stepper(model, y0, h if h is not None else (t_end - t0) / 100, order)
+    except MethodNotApplicable as exc:
+        raise MethodNotApplicable(f"{exc}. Methods that apply to {type(model).__name__}: "
+                                  f"{', '.join(applicable_methods(model, y0))}") from None
     if project:
         if meth.adaptive or isinstance(meth, ScipyMethod):
             raise ValueError(f"project=True is for fixed-step methods; {meth.name} is adaptive")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._base import Method, Stepper
+from ._base import Method, MethodNotApplicable, Stepper
 from .cartesian import CARTESIAN_PARTS, CartesianPlanStepper, check_cartesian
 from .plans import compose_plan, merge_plan, strang_plan, trotter_plan, two_part_plan  # noqa: F401 (re-export)
 from .references import REFERENCES
@@ -219,7 +219,7 @@ def check_part_order(method_name, model, order):
     model's default ``splitting``; ValueError with the reason otherwise."""
     subflows = getattr(model, "subflows", None)
     if not subflows:
-        raise ValueError(
+        raise MethodNotApplicable(
             f"method {method_name} needs exact sub-flows; model {type(model).__name__} has none "
             "(it defines no `subflows`); use a Lie-group method such as RKMK4 instead"
         )
@@ -339,11 +339,12 @@ class TwoPartSplitting(Method):
                 "Cartesian form, or order=(group_A, group_B) as two tuples of commuting sub-flow names; "
                 f"got {order!r}"
             )
-        if order is None and getattr(model, "cartesian_force", None) is not None:
+        if (order is None and getattr(model, "cartesian_force", None) is not None
+                and not getattr(model, "cartesian_splitting_refusal", None)):
             return CartesianPlanStepper(model, self.plan(("drift",), ("kick",)))
         subflows = getattr(model, "subflows", None)
         if not subflows:
-            raise ValueError(
+            raise MethodNotApplicable(
                 f"method {self.name} needs two exactly solvable parts: either exact sub-flows or the "
                 f"Cartesian form (cartesian_force); model {type(model).__name__} has neither"
             )

@@ -56,6 +56,11 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
     >>> y = model.state(a=(1.3, 1.0, 1 / 1.3), omega=(0, 0, 0.5))
     """
 
+    #: why Störmer–Verlet and its compositions do not apply (``integrators.protocols.CartesianSystem``)
+    cartesian_splitting_refusal = (
+        "its Cartesian force −∂V/∂ξ + μ det ξ ξ^(−ᵗ) depends on ξ̇ through the pressure multiplier μ, so the "
+        "kick is not an exact flow (and the drift leaves det ξ = volume)"
+    )
     #: relative tolerance on a1a2a3 = volume and on Σ ȧ_i/a_i = 0 accepted by ``state`` (user input)
     constraint_tol = 1e-10
 
@@ -92,6 +97,38 @@ class IncompressibleRiemannEllipsoid(RiemannEllipsoid):
             raise ValueError(
                 "the axis velocities violate the differentiated constraint Σ ȧ_i/a_i = 0 "
                 f"(got {np.ravel(rate)[0]!r}): project adot onto it, adot − (n·adot)/(n·n) n with n = 1/a."
+            )
+        return y
+
+    def check_state(self, y, name="y0", frames=True):
+        """As ``RiemannEllipsoid.check_state``, and the state must be on the constraint, to
+        ``constraint_tol`` (as ``state`` requires): |a1a2a3/volume − 1| and |Σ ȧ_i/a_i| / (|ȧ|/min a).
+        ``integrators.solve`` calls this on y0: a state off the constraint would be snapped onto it
+        by the first step (the constrained flows and the projection keep a1a2a3 at the value they
+        meet), silently changing the initial condition.  ``project(y)`` puts a state on it."""
+        y = super().check_state(y, name, frames)
+        vol_err, rate = self._residuals(y)
+        ad = self.adot(y)
+        scale = np.linalg.norm(ad, axis=-1) / np.min(np.abs(self.axes(y)), axis=-1) + 1e-300
+        off_vol = np.abs(vol_err) > self.constraint_tol
+        off_rate = np.abs(rate) > self.constraint_tol * scale
+        if np.any(off_vol) or np.any(off_rate):
+            P = np.prod(self.axes(y), axis=-1)
+            i = int(np.argmax(np.ravel(off_vol | off_rate)))
+            what = (
+                f"a1 a2 a3 = {float(np.ravel(P)[i])!r} but the model's volume is {self.volume!r} (relative error "
+                f"{float(np.ravel(vol_err)[i]):.3g})"
+                if np.ravel(off_vol)[i]
+                else f"Σ ȧ_i/a_i = {float(np.ravel(rate)[i]):.3g} ≠ 0 (relative to |ȧ|/min a: "
+                     f"{float(np.ravel(np.abs(rate) / scale)[i]):.3g})"
+            )
+            where = f"{name}[{i}] (flat index)" if np.ndim(vol_err) else name
+            raise ValueError(
+                f"{where} is off the incompressibility constraint of {type(self).__name__}: {what}, beyond the "
+                f"tolerance constraint_tol = {self.constraint_tol:g}. A run would snap it onto the constraint "
+                "in its first step and change the initial condition silently. Put it on the constraint "
+                "explicitly with y0 = model.project(y0) (rescales a to the volume, projects ȧ onto Σ ȧ_i/a_i = 0), "
+                "or build it with model.state(...)."
             )
         return y
 
