@@ -102,16 +102,17 @@ def plan_arrays(kern, plan):
 # the end of the stretch: t_end, or a save_at time), and st_save[s] != 0 saves the state at
 # its end.  Global step g (1-based) saves when save_every > 0 and g % save_every == 0, when it
 # ends a stretch with st_save set, or (save_last) when it is the last step of the run.
-_SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = None  # bound per kernel set by _specialise
+_SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = _ENERGY = None  # bound per kernel set by _specialise
 _DIM = 0
 _RHS = None  # the flat rhs kernel, bound for the classical RK walk
 _chart_check = None  # the compiled _chart_check_template of the kernel set, bound likewise
+_energy_check = None  # the compiled _energy_check_template of the kernel set, bound likewise
 _WALK = None  # the compiled walk (splitting or RKMK) of the kernel set, bound into _drive
 
 _EXECUTORS = {}
 
-#: exit codes of a trajectory (``CompiledRun.code``)
-OK, DIVERGED, CHART_SINGULAR = 0, 1, 2
+#: exit codes of a trajectory (``CompiledRun.code``): ENERGY is the energy bound (``runs.EnergyWatch``)
+OK, DIVERGED, CHART_SINGULAR, ENERGY = 0, 1, 2, 3
 
 #: executor launches from Python, by flavour: a test counts them (one per solve() call, and the
 #: serial flavour for a single trajectory)
@@ -162,7 +163,7 @@ def _last_save(st_n, st_save, save_every, save0, g):
 # 234 ns (the fused-sub-flow fraction kept in a scratch array instead of a local, and every store
 # into y then forcing the loop's numbers to be reloaded).  Keep each loop's state in locals.
 def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
-                             save_last, write, merge, guard, out, isave, prev, ginfo, b):
+                             save_last, write, merge, guard, out, isave, prev, ginfo, eref, b):
     """Walk the plan (mi = part indices, mf = fractions of h) over grid steps g_from+1 .. g_to,
     advancing ``y`` in place; returns (failed step or −1, exit code, next save slot, guard's gap)."""
     m = mi.shape[0]
@@ -181,6 +182,10 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
     pending = 0.0
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
+    # the energy bound (runs.EnergyWatch): after every guard[4]-th step and the last; locals, as nxt
+    every_e = int(guard[4])
+    echeck = every_e > 0
+    enext = (g_from // every_e + 1) * every_e if echeck else -1
     while g < g_to:
         # one stretch: its numbers in locals, so the step loop reads nothing from the grid arrays
         # (stores into y could alias them, and would force reloads on every step)
@@ -200,6 +205,9 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
                 nxt += save_every
+            echk = echeck and (g == enext or g == g_to)  # the energy is checked after this step
+            if g == enext:
+                enext += every_e
             _SUBFLOW(p_first, y, (c_first + pending) * hk, params)
             pending = 0.0
             for e in range(1, m - 1):
@@ -207,12 +215,14 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
             if m > 1:
                 # the next step has this h unless this one is the second-to-last or last of its stretch
                 h_next = h_s if kk + 1 < k_last else (h_l if kk + 1 == k_last else h_after)
-                if merge and not save and g < g_to and h_next == hk:
+                if merge and not save and not echk and g < g_to and h_next == hk:  # a checked state is whole
                     pending = c_last
                 else:
                     _SUBFLOW(p_last, y, c_last * hk, params)
             if not _finite(y):
                 return g, 1, isave, prev
+            if echk and not _energy_check(y, params, eref, ginfo, b):
+                return g, 3, isave, prev
             if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
                 for q in range(n):
                     out[isave, b, q] = y[q]
@@ -223,7 +233,7 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
 
 
 def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
-                        save_last, write, merge, guard, out, isave, prev, ginfo, b):
+                        save_last, write, merge, guard, out, isave, prev, ginfo, eref, b):
     """RKMK over grid steps g_from+1 .. g_to: mi = (dexpinv order, stages s), mf = (a row-major
     s×s, b); same contract as the splitting walk (``merge`` is unused)."""
     order = mi[0]
@@ -237,6 +247,10 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
     s, k = _locate(st_n, g_from)
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1  # next save_every save
+    # the energy bound (runs.EnergyWatch): after every guard[4]-th step and the last; locals, as nxt
+    every_e = int(guard[4])
+    echeck = every_e > 0
+    enext = (g_from // every_e + 1) * every_e if echeck else -1
     while g < g_to:
         k_last = st_n[s] - 1  # one stretch, its numbers in locals (see the splitting walk)
         h_s = st_h[s]
@@ -253,6 +267,9 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
                 nxt += save_every
+            echk = echeck and (g == enext or g == g_to)  # the energy is checked after this step
+            if g == enext:
+                enext += every_e
             # RKMK (Munthe-Kaas 1998): u_i = h Σ_j a_ij k_j, k_i = dexpinv_{u_i} f(exp(u_i)·y),
             # y ← exp(h Σ_j b_j k_j)·y.  Stage 0 of an explicit tableau has u_0 = 0, where
             # exp(0)·y = y and dexpinv_0 = id.
@@ -278,6 +295,8 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
             _EXP_ACT(u, y, y)
             if not _finite(y):
                 return g, 1, isave, prev
+            if echk and not _energy_check(y, params, eref, ginfo, b):
+                return g, 3, isave, prev
             if save and isave < out.shape[0]:  # the caller sized out exactly; the test keeps memory safe
                 for q in range(n):
                     out[isave, b, q] = y[q]
@@ -288,7 +307,7 @@ def _walk_rkmk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g
 
 
 def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
-                           save_last, write, merge, guard, out, isave, prev, ginfo, b):
+                           save_last, write, merge, guard, out, isave, prev, ginfo, eref, b):
     """Exponential-product Lie-group methods (Crouch–Grossman, J. Nonlinear Sci. 3 (1993);
     commutator-free CF4, Celledoni–Marthinsen–Owren, FGCS 19 (2003)): stage i applies its
     exponentials exp(h Σ_j e_j F_j), in order, to y_n and evaluates F_i = f(Y_i); the update applies
@@ -303,6 +322,10 @@ def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from
     s, k = _locate(st_n, g_from)
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1
+    # the energy bound (runs.EnergyWatch): after every guard[4]-th step and the last; locals, as nxt
+    every_e = int(guard[4])
+    echeck = every_e > 0
+    enext = (g_from // every_e + 1) * every_e if echeck else -1
     while g < g_to:
         k_last = st_n[s] - 1
         h_s = st_h[s]
@@ -319,6 +342,9 @@ def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
                 nxt += save_every
+            echk = echeck and (g == enext or g == g_to)  # the energy is checked after this step
+            if g == enext:
+                enext += every_e
             row = 0
             for i in range(ns):
                 ne = mi[1 + i]
@@ -347,6 +373,8 @@ def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from
                 _EXP_ACT(u, y, y)
             if not _finite(y):
                 return g, 1, isave, prev
+            if echk and not _energy_check(y, params, eref, ginfo, b):
+                return g, 3, isave, prev
             if save and isave < out.shape[0]:
                 for q in range(n):
                     out[isave, b, q] = y[q]
@@ -357,7 +385,7 @@ def _walk_expprod_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from
 
 
 def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_to, save_every,
-                      save_last, write, merge, guard, out, isave, prev, ginfo, b):
+                      save_last, write, merge, guard, out, isave, prev, ginfo, eref, b):
     """Classical explicit Runge–Kutta on the flat ODE ẏ = rhs(y) (the baseline; R and S as
     9-vectors, so they leave SO(3) by O(h^p) per step): mi = (s,), mf = (a row-major s×s, b).
     Same contract as the splitting walk."""
@@ -369,6 +397,10 @@ def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_t
     s, k = _locate(st_n, g_from)
     g = g_from
     nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1
+    # the energy bound (runs.EnergyWatch): after every guard[4]-th step and the last; locals, as nxt
+    every_e = int(guard[4])
+    echeck = every_e > 0
+    enext = (g_from // every_e + 1) * every_e if echeck else -1
     while g < g_to:
         k_last = st_n[s] - 1
         h_s = st_h[s]
@@ -385,6 +417,9 @@ def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_t
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
                 nxt += save_every
+            echk = echeck and (g == enext or g == g_to)  # the energy is checked after this step
+            if g == enext:
+                enext += every_e
             for i in range(ns):
                 for q in range(n):
                     acc = 0.0
@@ -401,6 +436,8 @@ def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_t
                 y[q] += h * acc
             if not _finite(y):
                 return g, 1, isave, prev
+            if echk and not _energy_check(y, params, eref, ginfo, b):
+                return g, 3, isave, prev
             if save and isave < out.shape[0]:
                 for q in range(n):
                     out[isave, b, q] = y[q]
@@ -411,7 +448,7 @@ def _walk_rk_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_from, g_t
 
 
 def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, save_every, save0, save_last,
-                    merge, guard, fixup, out, fail, code, last, gprev, ginfo):
+                    merge, guard, fixup, out, fail, code, last, gprev, ginfo, eref):
     """Run ``n_limit`` grid steps for every member of the batch ``y0`` (nb, n), saving into the
     preallocated ``out`` (n_save, nb, n): slots after a member's failure are NaN.
 
@@ -430,7 +467,7 @@ def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, sav
                 out[0, b, q] = y[q]
             isave = 1
         failed, status, isave, prev = _WALK(mi, mf, y, params, st_n, st_h, st_hl, st_save, 0, n_limit, save_every,
-                                            save_last, True, merge, guard, out, isave, gprev[b], ginfo, b)
+                                            save_last, True, merge, guard, out, isave, gprev[b], ginfo, eref, b)
         for r in range(isave, n_save):
             for q in range(n):
                 out[r, b, q] = np.nan
@@ -446,13 +483,13 @@ def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, sav
     if fixup:
         if jf > 0:
             good = jf - 1
-            off = np.zeros(4)  # the guard is off for the re-walk: every step of it was accepted
+            off = np.zeros(5)  # the guards are off for the re-walk: every step of it was accepted
             for b in prange(nb):
                 g0, slot = _last_save(st_n, st_save, save_every, save0, good)
                 y = y0[b].copy() if slot < 0 else out[slot, b].copy()
                 if g0 < good:
                     _WALK(mi, mf, y, params, st_n, st_h, st_hl, st_save, g0, good, save_every, False, False, merge,
-                          off, out, 0, -1.0, ginfo, b)
+                          off, out, 0, -1.0, ginfo, eref, b)
                 for q in range(n):
                     last[b, q] = y[q]
     return jf
@@ -484,6 +521,17 @@ def _chart_check_template(y, params, h, prev, guard, ginfo, b):
     return 0, gap
 
 
+def _energy_check_template(y, params, eref, ginfo, b):
+    """The test of ``runs.EnergyWatch.check`` on one trajectory: |E − E0| ≤ allowed with
+    eref[b] = (E0, allowed) and E the kernel set's ``energy`` (the kernel behind ``model.energy``);
+    on a failure ginfo[b, 0] = E.  A NaN energy fails."""
+    E = _ENERGY(y, params)
+    if abs(E - eref[b, 0]) <= eref[b, 1]:
+        return True
+    ginfo[b, 0] = E
+    return False
+
+
 _WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
           "expprod": _walk_expprod_template, "rk": _walk_rk_template}
 
@@ -492,17 +540,18 @@ def _specialise(template, kern, parallel=False, walk=None):
     """The compiled copy of ``template`` with the kernels of ``kern`` bound (cached per process
     and on disk); ``walk`` ("splitting" or "rkmk") binds the walk into ``_drive_template``."""
     key = (template.__name__, walk, parallel, kern.name, id(kern.subflow), id(kern.generator), id(kern.exp_act),
-           id(kern.stage_act), id(kern.dexpinv), id(kern.chart_monitor))
+           id(kern.stage_act), id(kern.dexpinv), id(kern.chart_monitor), id(kern.energy))
     ex = _EXECUTORS.get(key)
     if ex is not None:
         return ex
     binds = dict(_SUBFLOW=kern.subflow, _GENERATOR=kern.generator, _EXP_ACT=kern.exp_act,
                  _STAGE_ACT=kern.stage_act or kern.exp_act, _DEXPINV=kern.dexpinv, _MONITOR=kern.chart_monitor,
-                 _DIM=int(kern.dim))
+                 _ENERGY=kern.energy, _DIM=int(kern.dim))
     if getattr(kern, "rhs", None) is not None:
         binds["_RHS"] = kern.rhs
-    if template is not _chart_check_template:
+    if template not in (_chart_check_template, _energy_check_template):
         binds["_chart_check"] = _specialise(_chart_check_template, kern)
+        binds["_energy_check"] = _specialise(_energy_check_template, kern)
     if walk is not None:
         binds["_WALK"] = _specialise(_WALKS[walk], kern)
     g = dict(template.__globals__)
@@ -559,7 +608,7 @@ class Grid:
 
 
 def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, save_last, merge, guard,
-            gap_prev=None, fixup=False, n_threads=None):
+            gap_prev=None, fixup=False, n_threads=None, eref=None):
     """One launch of the compiled driver: ``n_limit`` steps of ``grid`` for the batch ``y0``
     (nb, n_state) into a preallocated (n_out, nb, n_state) output.  Returns the raw buffers
     (out, fail, code, last, gprev, ginfo) and the earliest failing step; see ``_drive_template``."""
@@ -579,7 +628,8 @@ def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, sav
     ginfo.fill(np.nan)
     params = np.ascontiguousarray(kern.params, dtype=np.float64)
     args = (mi, mf, y0, params, grid.st_n, grid.st_h, grid.st_hl, grid.st_save, n_limit, save_every, save0,
-            save_last, merge, guard, fixup, out, fail, code, last, gp, ginfo)
+            save_last, merge, guard, fixup, out, fail, code, last, gp, ginfo,
+            _NO_EREF if eref is None else eref)
     if parallel:
         LAUNCHES["parallel"] += 1
         with _threads(n_threads):
@@ -590,7 +640,10 @@ def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, sav
     return out, fail, code, last, gp, ginfo, jf
 
 
-_NO_GUARD = np.zeros(4)
+#: the guard array: (chart guard on, MIN_GAP, MAX_ROTATION_PER_STEP, MAX_GAP_CLOSING_PER_STEP,
+#: energy check cadence (0: off))
+_NO_GUARD = np.zeros(5)
+_NO_EREF = np.zeros((1, 2))
 
 
 def _guard_array(kern, guard):
@@ -598,8 +651,8 @@ def _guard_array(kern, guard):
         return _NO_GUARD
     if not kern.has_chart_monitor:
         raise ValueError(f"the compiled kernels of {kern.name} have no chart monitor; pass guard=None")
-    g = np.array([1.0, *map(float, guard)], dtype=np.float64)
-    if g.shape != (4,):
+    g = np.array([1.0, *map(float, guard), 0.0], dtype=np.float64)
+    if g.shape != (5,):
         raise ValueError("guard must be (min_gap, max_rotation_per_step, max_gap_closing_per_step)")
     return g
 
@@ -832,11 +885,13 @@ def solve_fast_path(problem):
         guarded = g is not None
         if guarded and not (kern.set.has_chart_monitor and getattr(g, "limits", None) is not None):
             spec = None  # the model has a guard that these kernels cannot evaluate
-        limits = np.array([1.0, *g.limits]) if guarded and spec is not None else _NO_GUARD
-        hit = (kern, spec, guarded, limits)
+        limits = np.array([1.0, *g.limits, 0.0]) if guarded and spec is not None else _NO_GUARD.copy()
+        watched = limits.copy()
+        watched[4] = R.ENERGY_CHECK_EVERY  # the energy bound's cadence (runs.EnergyWatch)
+        hit = (kern, spec, guarded, (limits, watched))
         if memo is not None:
             memo["compiled"] = hit
-    _, spec, guarded, guard = hit
+    _, spec, guarded, guards = hit
     if spec is None:
         return None
     kset = kern.set
@@ -848,9 +903,13 @@ def solve_fast_path(problem):
     batch, n_state = y0.shape[:-1], y0.shape[-1]
     Y = np.ascontiguousarray(y0.reshape(-1, n_state))
     every = grid.save_every if grid.save_at is None else 0
+    watch = R.energy_watch(model, stepper, problem["y0"], y0, problem["energy_bound"])
+    guard = guards[0] if watch is None else guards[1]
+    # a watched splitting does not merge the end sub-flows into the next step at the steps whose
+    # state the energy check reads (_walk_splitting_template): it reads whole steps, as numpy does
     out, fail, code, last, _gp, ginfo, jf = execute(
         kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, n_done == grid.total,
-        mergeable and not guarded, guard, None, True)
+        mergeable and not guarded, guard, None, True, None, None if watch is None else watch.eref)
     if jf < 0:
         done, n_keep, Y_end = n_done, n_out, last  # n_done == grid.total: solve() runs no grid over budget
         status = Status.SUCCESS
@@ -869,7 +928,8 @@ def solve_fast_path(problem):
         t, hk = grid.step(done)
         who = f" (ensemble member {member}, flat index)" if batch else ""
         run = CompiledRun(None, None, fail, code, last, None, ginfo)
-        status, message = _failed_step(model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk)
+        status, message = _failed_step(model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk,
+                                       watch, grid.total)
         message += who
     states = out[:n_keep].reshape((n_keep,) + batch + (n_state,))
     sol = R.finish(problem, stepper, grid.saved_times(done), states, status, message, done, 0, grid.time(done),
@@ -930,7 +990,7 @@ def _adaptive_fast_path(problem):
     return sol
 
 
-def _failed_step(model, stepper, run, member, Y_good, done, t, hk):
+def _failed_step(model, stepper, run, member, Y_good, done, t, hk, watch=None, total=None):
     """Status and message of the step at which the compiled run stopped, decided as
     ``solver._run_fixed_loop`` decides it: the chart guard first (from the member's state and gap
     history), else the numpy stepper retakes the step from the same state, so that the model's
@@ -952,6 +1012,10 @@ def _failed_step(model, stepper, run, member, Y_good, done, t, hk):
                     status = Status.DIVERGED
                     message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "
                                f"{t + hk:.10g}, h = {hk:g})")
+                elif watch is not None and watch.due(done + 1, total):
+                    message = watch.check(y_try, done + 1, t, hk)
+                    if message:
+                        status = Status.DIVERGED
     except R.RUN_ERRORS as exc:
         status = R.status_of(exc)
         message = (f"the model refused the state in step {done + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
@@ -962,6 +1026,10 @@ def _failed_step(model, stepper, run, member, Y_good, done, t, hk):
             status = Status.CHART_SINGULAR
             message = (f"chart singular at t = {t:.10g}: relative gap {gap:.3g} of a_i = a_j, gauge rotation "
                        f"rate {rate:.3g} at h = {hk:.3g} (at the guard's threshold)")
+        elif run.code[member] == ENERGY:
+            status = Status.DIVERGED
+            message = (f"diverged: the energy left the sane bound in step {done + 1} (t = {t:.10g} -> {t + hk:.10g}, "
+                       f"h = {hk:g}) in the compiled run: E = {run.chart_info[member, 0]:.3g} (at the bound's threshold)")
         else:
             status = Status.DIVERGED
             message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "

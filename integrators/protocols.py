@@ -66,10 +66,10 @@ class CartesianSystem(Protocol):
     (Störmer–Verlet and its compositions)."""
 
     m: float
-    #: optional: None (the default), or the sentence why the drift/kick splitting does not apply
-    #: (a force that depends on the velocity, e.g. a constraint multiplier): the methods are then
-    #: refused at set-up with it
-    cartesian_splitting_refusal: str | None
+    # optional (not part of the isinstance test): ``cartesian_splitting_refusal``, None or the
+    # sentence why the drift/kick splitting does not apply (a force that depends on the velocity,
+    # e.g. a constraint multiplier): the methods are then refused at set-up with it; and
+    # ``cartesian_energy(xi, xidot)``, the energy of (ξ, ξ̇) that the energy bound reads
 
     def cartesian_force(self, x: np.ndarray) -> np.ndarray: ...
 
@@ -87,6 +87,20 @@ class StepGuard(Protocol):
 
 
 @runtime_checkable
+class EnergyMonitor(Protocol):
+    """What a model knows of a sane run (``integrators.runs.EnergyWatch``, ``solve(energy_bound=)``):
+    its energy, and the scale T + |V| of the energy's parts at a state — so that the bound
+    |E − E0| ≤ energy_bound · (T0 + |V0|) is sensible when E0 ≈ 0.  A model without
+    ``energy_scale`` is not checked (only NaN/inf end its runs).  The compiled executors evaluate
+    the same energy through the kernel set's ``energy(y, params)``; a Cartesian method's working
+    state (ξ, ξ̇) through ``cartesian_energy(xi, xidot)`` (``CartesianSystem``)."""
+
+    def energy(self, y: np.ndarray) -> np.ndarray: ...
+
+    def energy_scale(self, y: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
 class Kernels(Protocol):
     """Compiled (numba) kernels of a system, for the compiled executors (``integrators.compiled``):
     ``subflow(part, y, tau, params)`` in place, ``generator(y, params, out)``, ``exp_act(u, y, out)``,
@@ -100,4 +114,4 @@ class Kernels(Protocol):
     params: np.ndarray
 
 
-__all__ = ["Group", "System", "LieSystem", "SplitSystem", "CartesianSystem", "StepGuard", "Kernels"]
+__all__ = ["Group", "System", "LieSystem", "SplitSystem", "CartesianSystem", "StepGuard", "EnergyMonitor", "Kernels"]

@@ -93,3 +93,91 @@ def short_last_step(grid):
     """The message's note on a shortened last step (h longer than the span, or not dividing it)."""
     hl = float(grid.st_hl[-1])
     return "" if hl == grid.h else f" (the last step shortened to {hl:.10g})"
+
+
+# -- the divergence bound: a run whose energy leaves a sane bound ends `diverged` ---------------------
+#: default ``energy_bound`` of ``solve``: a run ends ``diverged`` when |E − E0| > energy_bound ·
+#: (T0 + |V0|), E0 = T0 + V0 the energy at t0.  The scale T0 + |V0| is the size of the energy's parts,
+#: so it stays sensible where they cancel (E0 ≈ 0: a bound self-gravitating figure) and has the
+#: energy's units.  An energy error as large as the energy's parts is no longer a run with an
+#: error but a different (or exploded) system: a method working as designed stays orders of
+#: magnitude below it (the README ellipsoid with Störmer–Verlet: 1e-3 relative at h = 0.1), while
+#: the blow-ups of issue 11 reach 94 to 1e124 times it.
+ENERGY_BOUND = 1.0
+#: the energy is checked after every ENERGY_CHECK_EVERY-th step (accepted step, for the adaptive
+#: methods) and after the last one: often enough that a blow-up is caught within a few steps of
+#: its start (a NaN/inf is caught at the step itself), rarely enough that the compiled Strang step
+#: does not get measurably slower (one energy kernel per 16 steps; measured in the commit message).
+#: The numpy and compiled paths check at the same steps, so they report the same step.
+ENERGY_CHECK_EVERY = 16
+
+
+def _energy_of(model, stepper):
+    """The energy of the stepper's working state, from the model's own energy (one formula:
+    ``model.energy``, or ``model.cartesian_energy`` for the (ξ, ξ̇) state of a Cartesian method —
+    the numpy faces of the kernels the compiled executors call)."""
+    if getattr(stepper, "representation", "chart") == "cartesian":
+        cart = getattr(model, "cartesian_energy", None)
+        if cart is None:
+            return None
+
+        def energy(Y):
+            Y = np.asarray(Y, dtype=float)
+            b = Y.shape[:-1]
+            return cart(Y[..., :9].reshape(b + (3, 3)), Y[..., 9:].reshape(b + (3, 3)))
+
+        return energy
+    return getattr(model, "energy", None)
+
+
+class EnergyWatch:
+    """Checks the energy of a run against the bound |E − E0| ≤ bound · (T0 + |V0|)
+    (``ENERGY_BOUND``; ``integrators.protocols.EnergyMonitor``: the model's ``energy`` and
+    ``energy_scale``).  Per ensemble member: ``E0`` and ``allowed`` (..., ) over the batch; a member
+    whose scale is 0 (at rest where V = 0) or not finite is not checked (nothing to compare with).
+    ``eref`` (nb, 2) = (E0, allowed) is what the compiled executors read."""
+
+    def __init__(self, energy, E0, allowed, bound, scale, every=ENERGY_CHECK_EVERY):
+        self.energy, self.bound, self.every = energy, bound, every
+        self.E0, self.allowed, self.scale = E0, allowed, scale
+        self.eref = np.ascontiguousarray(np.stack([E0.ravel(), allowed.ravel()], axis=-1), dtype=np.float64)
+
+    def due(self, g, total):
+        """Whether the state after step g (1-based) is checked (``total``: the run's last step, or None)."""
+        return g % self.every == 0 or g == total
+
+    def check(self, y, g, t, hk):
+        """None if the state ``y`` after step g (t -> t + hk) is within the bound, else the message of
+        a ``diverged`` status (the same words on the numpy and compiled paths)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            dE = np.abs(np.asarray(self.energy(y), dtype=float) - self.E0)
+            bad = ~(dE <= self.allowed)
+        if not np.any(bad):
+            return None
+        i = int(np.argmax(bad.ravel()))
+        who = f" (ensemble member {i}, flat index)" if self.E0.ndim else ""
+        d, e0, sc = float(dE.ravel()[i]), float(self.E0.ravel()[i]), float(self.scale.ravel()[i])
+        return (
+            f"diverged: the energy left the sane bound in step {g} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}){who}: "
+            f"|E − E0| = {d:.3g} > energy_bound · (T0 + |V0|) = {self.bound:g} · {sc:.3g} (E0 = {e0:.6g}; checked "
+            f"every {self.every} steps). The step is too large for this problem, or the problem itself blows up; "
+            "take a smaller h (or an adaptive method), or pass energy_bound=None to turn the check off"
+        )
+
+
+def energy_watch(model, stepper, y0, Y0, bound):
+    """The run's :class:`EnergyWatch`, or None: ``bound`` None, or a model without ``energy_scale``
+    (``protocols.EnergyMonitor``), or no member with a usable scale.  ``y0`` is the chart state (for
+    the scale), ``Y0`` the stepper's working state (for E0, in the representation stepped)."""
+    scale_of = getattr(model, "energy_scale", None)
+    energy = _energy_of(model, stepper)
+    if bound is None or scale_of is None or energy is None:
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        E0 = np.asarray(energy(Y0), dtype=float)
+        scale = np.broadcast_to(np.asarray(scale_of(y0), dtype=float), E0.shape)
+    usable = np.isfinite(E0) & np.isfinite(scale) & (scale > 0)
+    if not np.any(usable):
+        return None
+    allowed = np.where(usable, bound * np.where(usable, scale, 0.0), np.inf)
+    return EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)

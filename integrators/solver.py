@@ -18,7 +18,8 @@ from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
-from .runs import RUN_ERRORS, finish, initial_step, short_last_step, status_of, step_guard
+from .runs import (ENERGY_BOUND, ENERGY_CHECK_EVERY, RUN_ERRORS, energy_watch, finish, initial_step, short_last_step,
+                   status_of, step_guard)
 from .solution import Status
 from .splitting import (
     BLANESMOAN4,
@@ -334,11 +335,11 @@ _SET_UP_KINDS = ("splitting", "composition", "rkmk")
 
 
 def _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-                check_frames, project):
+                check_frames, project, energy_bound=ENERGY_BOUND):
     if save_at is not None or h is None or rtol is not None or atol is not None or max_step is not None or project:
         return None
     key = (id(model), method if isinstance(method, str) else id(method), t_end, h, save_every, t0, max_steps,
-           order, bool(check_frames), np.shape(y0))
+           order, bool(check_frames), np.shape(y0), energy_bound)
     try:
         hash(key)
     except TypeError:  # e.g. order given as a list
@@ -346,10 +347,22 @@ def _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0
     return key
 
 
+def _check_energy_bound(v):
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)):
+        raise ValueError(f"energy_bound must be a positive number or None (no energy check); got {v!r}")
+    x = _finite_float("energy_bound", v)
+    if x <= 0:
+        raise ValueError(f"energy_bound must be a positive number or None (no energy check); got {v!r}")
+    return x
+
+
 def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-            check_frames, project):
+            check_frames, project, energy_bound=ENERGY_BOUND):
     """solve()'s argument checks and set-up: the problem dict its drivers take."""
     meth = get_method(method)
+    energy_bound = _check_energy_bound(energy_bound)
     t0 = _finite_float("t0", t0)
     t_end = _finite_float("t_end", t_end)
     if not t_end > t0:
@@ -430,6 +443,7 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         order=order,
         stepper=stepper,
         max_step=max_step,
+        energy_bound=energy_bound,
     )
     if not meth.adaptive:
         # the grid is a description (O(stretches)); the step budget and the output size are
@@ -463,6 +477,7 @@ def solve(
     check_frames=True,
     project=False,
     compiled=True,
+    energy_bound=ENERGY_BOUND,
 ):
     """Integrate ``model`` from ``y0`` at ``t0`` to ``t_end`` with a method of :data:`METHODS`.
 
@@ -484,8 +499,17 @@ def solve(
     generic numpy path even where the model has compiled kernels (for comparisons; the compiled
     path, ``integrators.compiled``, is taken by every method of a model with kernels otherwise).
 
-    Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
-    underflow, chart singularity) come back as its ``status`` with the states saved so far.
+    ``energy_bound`` (default ``runs.ENERGY_BOUND`` = 1): a run whose energy leaves
+    |E − E0| ≤ energy_bound · (T0 + |V0|) (E0, T0, V0: energy, kinetic and |potential| energy at
+    t0, from the model's ``energy`` and ``energy_scale``, ``protocols.EnergyMonitor``) ends
+    ``diverged``, with the step and time in the message, as a NaN/inf state does at once.  The
+    energy is checked after every ``runs.ENERGY_CHECK_EVERY``-th (= 16) step (accepted step, for
+    the adaptive methods) and after the last, at the same steps on the compiled and numpy paths
+    (so a blow-up is reported within 16 steps of leaving the bound).  ``None`` turns the check off
+    (NaN/inf still end the run); a model without ``energy_scale`` is not checked.
+
+    Returns a :class:`Solution`; failures during the run (NaN, energy out of bound, ``max_steps``,
+    step-size underflow, chart singularity) come back as its ``status`` with the states saved so far.
 
     Fixed steps: the grid is never materialised (:class:`FixedGrid`), so memory is O(saved
     states).  A grid longer than ``max_steps`` steps is known to be over budget before the run:
@@ -497,7 +521,7 @@ def solve(
     """
     _check_model(model)
     key = _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-                      check_frames, project)
+                      check_frames, project, energy_bound)
     problem = _SET_UPS.get(key) if key is not None else None
     if problem is not None and problem["model"] is model:  # the same call as before but for y0's values
         y0 = model.check_state(y0, "y0") if check_frames else model.check_state(y0, "y0", frames=False)
@@ -505,7 +529,7 @@ def solve(
         _check_output_size(problem["grid"], problem["n_done"], problem["n_out"], problem["per_save"])
     else:
         problem = _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order,
-                          max_step, check_frames, project)
+                          max_step, check_frames, project, energy_bound)
         if key is not None and problem["method"].kind in _SET_UP_KINDS:
             if len(_SET_UPS) >= _SET_UPS_MAX:
                 del _SET_UPS[next(iter(_SET_UPS))]
@@ -567,6 +591,8 @@ def _run_fixed_loop(problem):
     grid = problem["grid"]  # never over budget: solve() refuses a grid longer than max_steps
     guard = step_guard(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
+    watch = energy_watch(model, stepper, problem["y0"], y, problem["energy_bound"])
+    total = grid.total
     Y = np.empty((problem["n_out"],) + np.shape(y))
     i = 0
     if grid.save0:
@@ -585,17 +611,20 @@ def _run_fixed_loop(problem):
                     status, message = Status.CHART_SINGULAR, msg
                     break
                 y_new = step(y, t, hk)
+                if not np.all(np.isfinite(y_new)):
+                    status = Status.DIVERGED
+                    message = (f"diverged: the state became NaN or inf in step {g + 1} (t = {t:.10g} -> "
+                               f"{t + hk:.10g}, h = {hk:g})")
+                    break
+                msg = watch.check(y_new, g + 1, t, hk) if watch is not None and watch.due(g + 1, total) else None
+                if msg:
+                    status, message = Status.DIVERGED, msg
+                    break
             except RUN_ERRORS as exc:
                 status = status_of(exc)
                 message = (
                     f"the model refused the state in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
                     f"{type(exc).__name__}: {exc}"
-                )
-                break
-            if not np.all(np.isfinite(y_new)):
-                status = Status.DIVERGED
-                message = (
-                    f"diverged: the state became NaN or inf in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g})"
                 )
                 break
             y = y_new

@@ -134,6 +134,16 @@ class Model:
 
     frames: tuple = ()
 
+    def energy_scale(self, y):
+        """T + |V| at ``y`` (..., ): the size of the energy's parts, the scale of the divergence bound
+        of ``integrators.solve`` (``energy_bound``; ``integrators.protocols.EnergyMonitor``), which
+        stays sensible where T and V cancel (E ≈ 0).  T is ``kinetic(y)`` where the model has it, else
+        the whole energy (a free rigid body: V = 0); V = energy − T."""
+        E = np.asarray(self.energy(y), dtype=float)
+        kinetic = getattr(self, "kinetic", None)
+        T = np.asarray(kinetic(y), dtype=float) if callable(kinetic) else E
+        return T + np.abs(E - T)
+
     #: the compiled kernel set of this model class (``liegauge.kernels``); None: no compiled path
     _kernel_set = None
     #: the methods whose physics the kernel set implements: a subclass that overrides one of them
