@@ -95,10 +95,13 @@ class CartesianPlanStepper(Stepper):
     def to_chart(self, Y):
         """Chart states of Cartesian states Y (..., 18); NaN where the shape is degenerate.
 
-        Returns (states, n_failed)."""
+        Returns (states, n_failed); ``errors`` holds the first refusal (a ValueError: the model's
+        ChartSingularError, whose ``status`` is "chart_singular", or a non-finite / non-GL+(3) ξ)."""
         Y = np.asarray(Y, dtype=float)
+        self.errors = []
         try:
-            return self.model.from_cartesian_flat(Y), 0
+            with np.errstate(over="ignore", invalid="ignore"):
+                return self.model.from_cartesian_flat(Y), 0
         except ValueError:
             pass
         flat = Y.reshape(-1, Y.shape[-1])
@@ -106,9 +109,12 @@ class CartesianPlanStepper(Stepper):
         failed = 0
         for i, Yi in enumerate(flat):
             try:
-                out[i] = self.model.from_cartesian_flat(Yi)
-            except ValueError:  # ChartSingularError or a non-finite / non-GL+(3) ξ
+                with np.errstate(over="ignore", invalid="ignore"):
+                    out[i] = self.model.from_cartesian_flat(Yi)
+            except ValueError as exc:  # ChartSingularError or a non-finite / non-GL+(3) ξ
                 failed += 1
+                if not self.errors:
+                    self.errors.append(exc)
         return out.reshape(Y.shape[:-1] + (self.model.n_state,)), failed
 
 

@@ -47,7 +47,7 @@ from numba import njit, prange
 
 from . import runs as R
 from ._kernel_cache import fingerprint as _fingerprint
-from .compiled_adaptive import CHART, DONE, MAX_STEPS, UNDERFLOW, run_adaptive_rkmk
+from .compiled_adaptive import CHART, DONE, ENERGY as _A_ENERGY, MAX_STEPS, UNDERFLOW, run_adaptive_rkmk
 from .solution import Status
 from .cartesian import CartesianPlanStepper
 from .splitting import PlanStepper
@@ -960,10 +960,12 @@ def _adaptive_fast_path(problem):
     h_cap = problem["max_step"] or np.inf
     h = min(h, h_cap)
     save_first = save_at is None or save_at[0] == t0
-    code, ts, states, t, Yf, acc, rej, nonfinite = run_adaptive_rkmk(
+    watch = R.energy_watch(model, stepper, y0, y0, problem["energy_bound"], adaptive=True)
+    code, ts, states, t, Yf, acc, rej, nonfinite, efail = run_adaptive_rkmk(
         kern, tab, meth.dexpinv_order, Y, f0, t0, t_end, h, h_cap, rtol, atol, meth.safety, meth.factor_min,
         meth.factor_max, meth.error_exponent, max_steps, problem["save_every"], save_at,
-        guard.limits[0] if guard is not None else -np.inf, save_first)
+        guard.limits[0] if guard is not None else -np.inf, save_first,
+        None if watch is None else watch.eref, 0 if watch is None else watch.every)
     Yb = Yf.reshape(batch + (n_state,))
     if code == DONE:
         status, message = Status.SUCCESS, f"reached t_end = {t_end:g} in {acc} accepted steps ({rej} rejected)"
@@ -981,6 +983,20 @@ def _adaptive_fast_path(problem):
         message = (f"step size underflow at t = {t:.10g}: the error control asked for a step below the "
                    f"floating-point spacing of t ({10 * abs(np.nextafter(t, np.inf) - t):.3g}); the solution may be "
                    f"singular there{why}")
+    elif code == _A_ENERGY:
+        # the message from the numpy stepper's retake of the refused attempt, as solver._run_adaptive_loop words it
+        status, message = Status.DIVERGED, None
+        E, h_try, member = efail
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                y_new, _, _ = stepper.attempt(Yb, model.generator(Yb), h_try, rtol, atol)
+                message = watch.check(y_new, acc + 1, t, h_try)
+        except R.RUN_ERRORS as exc:
+            message = (f"the model refused the state in step {acc + 1} (t = {t:.10g} -> {t + h_try:.10g}, "
+                       f"h = {h_try:g}): {type(exc).__name__}: {exc}")
+        if not message:  # round-off at the threshold: what the compiled run saw
+            message = (f"diverged: the energy left the sane bound in step {acc + 1} (t = {t:.10g} -> "
+                       f"{t + h_try:.10g}, h = {h_try:g}) in the compiled run: E = {E:.3g} (member {member})")
     else:  # pragma: no cover - the executor returns one of the codes above
         raise RuntimeError(f"compiled adaptive RKMK returned code {code}")
     states = states.reshape((states.shape[0],) + batch + (n_state,))

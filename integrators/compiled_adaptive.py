@@ -26,22 +26,26 @@ from ._kernel_cache import fingerprint as _fingerprint
 
 __all__ = ["run_adaptive_rkmk", "CHUNK_SAVES"]
 
-_GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = None  # bound per kernel set
+_GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = _ENERGY = None  # bound per kernel set
 _DIM = 0
 
 #: saved states per compiled call (a longer run continues in the next call)
 CHUNK_SAVES = 4096
 
 #: exit codes of ``_adaptive_template``
-RUNNING, DONE, MAX_STEPS, UNDERFLOW, CHART, FULL = 0, 1, 2, 3, 4, 5
+RUNNING, DONE, MAX_STEPS, UNDERFLOW, CHART, FULL, ENERGY = 0, 1, 2, 3, 4, 5, 6
 
 
 def _adaptive_template(A, bw, db, order, fsal, Y, F, params, st, stops, t_end, h_cap, rtol, atol, safety,
-                       fmin, fmax, expo, max_steps, save_every, min_gap, out, tout):
+                       fmin, fmax, expo, max_steps, save_every, min_gap, out, tout, eref, every_e):
     """Advance the ensemble Y (nb, n) with its generators F (nb, dim) in place.
 
-    st = [t, h, fac_max, accepted, rejected, si, n_saved, nonfinite_rejections] (in/out).  Returns
-    an exit code; ``out``/``tout`` receive the saved states (from slot st[6] = 0 of this chunk)."""
+    st = [t, h, fac_max, accepted, rejected, si, n_saved, nonfinite_rejections, E, h_try, member]
+    (in/out; the last three are where the energy bound failed).  Returns an exit code;
+    ``out``/``tout`` receive the saved states (from slot st[6] = 0 of this chunk).  ``every_e`` > 0:
+    the accepted state is checked against the energy bound eref[b] = (E0, allowed) at every
+    every_e-th accepted step and the last (``runs.EnergyWatch``); a failure (ENERGY) leaves Y at the
+    last good state."""
     nb, n = Y.shape
     s = bw.shape[0]
     K = np.empty((nb, s, _DIM))
@@ -143,6 +147,19 @@ def _adaptive_template(A, bw, db, order, fsal, Y, F, params, st, stops, t_end, h
                 err2max = e2
         err = math.sqrt(err2max) if finite else math.inf
         if finite and err <= 1.0:
+            if every_e > 0 and ((accepted + 1) % every_e == 0 or (h_try == remaining and stop == t_end)):
+                bad = -1
+                for b in range(nb):
+                    E = _ENERGY(Ynew[b], params)
+                    if not abs(E - eref[b, 0]) <= eref[b, 1]:
+                        bad = b
+                        st[8] = E
+                        break
+                if bad >= 0:
+                    st[9] = h_try
+                    st[10] = bad
+                    code = ENERGY
+                    break
             t = stop if h_try == remaining else t + h_try
             for b in range(nb):
                 for q in range(n):
@@ -196,12 +213,12 @@ _EXECUTORS = {}
 
 def _executor(kern):
     key = (kern.name, id(kern.generator), id(kern.exp_act), id(kern.stage_act), id(kern.dexpinv),
-           id(kern.chart_monitor))
+           id(kern.chart_monitor), id(kern.energy))
     ex = _EXECUTORS.get(key)
     if ex is None:
         g = dict(_adaptive_template.__globals__)
         g.update(_GENERATOR=kern.generator, _EXP_ACT=kern.exp_act, _STAGE_ACT=kern.stage_act or kern.exp_act,
-                 _DEXPINV=kern.dexpinv, _MONITOR=kern.chart_monitor, _DIM=int(kern.dim))
+                 _DEXPINV=kern.dexpinv, _MONITOR=kern.chart_monitor, _ENERGY=kern.energy, _DIM=int(kern.dim))
         fn = types.FunctionType(_adaptive_template.__code__, g, _adaptive_template.__name__)
         safe = "".join(ch if ch.isalnum() else "_" for ch in kern.name)
         fn.__qualname__ = f"_adaptive_template__{safe}_{_fingerprint(kern)}"
@@ -211,11 +228,13 @@ def _executor(kern):
 
 
 def run_adaptive_rkmk(kern, tableau, order, y0, f0, t0, t_end, h0, h_cap, rtol, atol, safety, fmin, fmax, expo,
-                      max_steps, save_every, save_at, min_gap, save_first):
+                      max_steps, save_every, save_at, min_gap, save_first, eref=None, every_e=0):
     """Run the compiled adaptive RKMK on the ensemble y0 (nb, n) (f0 = its generators).
 
-    Returns (code, ts, states (n_saved, nb, n), t, y (nb, n), accepted, rejected, nonfinite) with
-    the codes of this module; the states are saved as ``solver._run_adaptive_loop`` saves them."""
+    Returns (code, ts, states (n_saved, nb, n), t, y (nb, n), accepted, rejected, nonfinite,
+    (E, h_try, member) of an energy-bound failure) with the codes of this module; the states are
+    saved as ``solver._run_adaptive_loop`` saves them.  ``eref`` (nb, 2), ``every_e``: the energy
+    bound (``runs.EnergyWatch``; every_e = 0: off)."""
     A = np.ascontiguousarray(tableau.A, dtype=np.float64)
     bw = np.ascontiguousarray(tableau.b_array, dtype=np.float64)
     db = bw - np.asarray(tableau.b_embedded, dtype=np.float64)
@@ -223,7 +242,8 @@ def run_adaptive_rkmk(kern, tableau, order, y0, f0, t0, t_end, h0, h_cap, rtol, 
     F = np.array(f0, dtype=np.float64, order="C", copy=True)
     nb, n = Y.shape
     stops = np.zeros(0) if save_at is None else np.asarray(save_at, dtype=np.float64)
-    st = np.array([t0, h0, fmax, 0.0, 0.0, 0.0, 0.0, 0.0])
+    st = np.array([t0, h0, fmax, 0.0, 0.0, 0.0, 0.0, 0.0, np.nan, np.nan, -1.0])
+    eref = np.zeros((nb, 2)) if eref is None else np.ascontiguousarray(eref, dtype=np.float64)
     ts, chunks = [], []
     if save_first:
         ts.append(np.array([t0]))
@@ -239,7 +259,7 @@ def run_adaptive_rkmk(kern, tableau, order, y0, f0, t0, t_end, h0, h_cap, rtol, 
         tout = np.empty(size)
         code = run(A, bw, db, int(order), bool(tableau.fsal), Y, F, params, st, stops, float(t_end), float(h_cap),
                    float(rtol), float(atol), float(safety), float(fmin), float(fmax), float(expo), int(max_steps),
-                   int(save_every), float(min_gap), out, tout)
+                   int(save_every), float(min_gap), out, tout, eref, int(every_e))
         k = int(st[6])
         if k:
             ts.append(tout[:k].copy())
@@ -248,4 +268,5 @@ def run_adaptive_rkmk(kern, tableau, order, y0, f0, t0, t_end, h0, h_cap, rtol, 
             break
     states = np.concatenate(chunks, axis=0) if chunks else np.empty((0, nb, n))
     tt = np.concatenate(ts) if ts else np.empty(0)
-    return code, tt, states, float(st[0]), Y, int(st[3]), int(st[4]), int(st[7])
+    return code, tt, states, float(st[0]), Y, int(st[3]), int(st[4]), int(st[7]), (float(st[8]), float(st[9]),
+                                                                                     int(st[10]))

@@ -33,11 +33,28 @@ def finish(problem, stepper, ts, Ys, status, message, steps, rejected, t_final, 
     if is_cart:
         cart, cart_final = Yarr, Y_final
         states, failed = stepper.to_chart(Yarr) if len(Yarr) else (np.empty((0,) + problem["y0"].shape), 0)
+        why = list(getattr(stepper, "errors", ()))
         y_final, failed_final = stepper.to_chart(Y_final)
+        why_final = list(getattr(stepper, "errors", ()))
+        final_exc = why_final[0] if failed_final and why_final else None
+        if final_exc is not None and status is Status.SUCCESS and getattr(final_exc, "status", None) != \
+                Status.CHART_SINGULAR.value:
+            # not a degenerate shape (the chart's own singularity) but a state that left the chart's
+            # domain altogether (non-finite, or det ξ = 0 or overflowing): the run blew up
+            with np.errstate(over="ignore", invalid="ignore"):
+                big = float(np.max(np.abs(np.asarray(Y_final))))
+            status = Status.DIVERGED
+            message = (
+                f"diverged: the final state (ξ, ξ̇) at t = {float(t_final):.10g} (largest entry {big:.3g}) is no "
+                f"ellipsoid: {final_exc}. The run blew up (the energy bound, solve(energy_bound=...), would have "
+                f"stopped it earlier unless it was turned off); {message}."
+            )
         if failed or failed_final:
+            first = (why or why_final)[0] if (why or why_final) else None
+            reason = f"{type(first).__name__}: {first}" if first is not None else "ValueError"
             message += (
-                f" {failed} saved state(s) could not be converted to the chart (degenerate shape a_i = a_j: "
-                "ChartSingularError); they are NaN in `states`, and Solution.cartesian holds all (ξ, ξ̇)."
+                f" {failed} saved state(s) could not be converted to the chart (the first: {reason}); they are NaN "
+                "in `states`, and Solution.cartesian holds all (ξ, ξ̇)."
             )
     else:
         states, y_final = Yarr, Y_final
@@ -137,6 +154,9 @@ class EnergyWatch:
     whose scale is 0 (at rest where V = 0) or not finite is not checked (nothing to compare with).
     ``eref`` (nb, 2) = (E0, allowed) is what the compiled executors read."""
 
+    #: what the cadence counts (the adaptive drivers set "accepted steps")
+    unit = "steps"
+
     def __init__(self, energy, E0, allowed, bound, scale, every=ENERGY_CHECK_EVERY):
         self.energy, self.bound, self.every = energy, bound, every
         self.E0, self.allowed, self.scale = E0, allowed, scale
@@ -160,12 +180,12 @@ class EnergyWatch:
         return (
             f"diverged: the energy left the sane bound in step {g} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}){who}: "
             f"|E − E0| = {d:.3g} > energy_bound · (T0 + |V0|) = {self.bound:g} · {sc:.3g} (E0 = {e0:.6g}; checked "
-            f"every {self.every} steps). The step is too large for this problem, or the problem itself blows up; "
+            f"every {self.every} {self.unit}). The step is too large for this problem, or the problem itself blows up; "
             "take a smaller h (or an adaptive method), or pass energy_bound=None to turn the check off"
         )
 
 
-def energy_watch(model, stepper, y0, Y0, bound):
+def energy_watch(model, stepper, y0, Y0, bound, adaptive=False):
     """The run's :class:`EnergyWatch`, or None: ``bound`` None, or a model without ``energy_scale``
     (``protocols.EnergyMonitor``), or no member with a usable scale.  ``y0`` is the chart state (for
     the scale), ``Y0`` the stepper's working state (for E0, in the representation stepped)."""
@@ -180,4 +200,7 @@ def energy_watch(model, stepper, y0, Y0, bound):
     if not np.any(usable):
         return None
     allowed = np.where(usable, bound * np.where(usable, scale, 0.0), np.inf)
-    return EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)
+    w = EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)
+    if adaptive:
+        w.unit = "accepted steps"
+    return w

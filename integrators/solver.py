@@ -650,6 +650,7 @@ def _run_adaptive_loop(problem):
     save_at, save_every, max_steps = problem["save_at"], problem["save_every"], problem["max_steps"]
     guard = step_guard(model, fixed_step=False)
     y = problem["y0"]
+    watch = energy_watch(model, stepper, y, y, problem["energy_bound"], adaptive=True)
     f = model.generator(y)
     h = problem["h"] or initial_step(model, y, t0, t_end, meth.tableau.order_embedded, rtol, atol)
     h_cap = problem["max_step"] or np.inf
@@ -699,6 +700,16 @@ def _run_adaptive_loop(problem):
             y_new, f_new, err = y, f, np.inf
             last_refusal = f" (the last rejected attempt raised {type(exc).__name__}: {exc})"
         if np.isfinite(err) and err <= 1.0 and np.all(np.isfinite(y_new)):
+            # the energy bound, at every ENERGY_CHECK_EVERY-th accepted step and the last (as compiled_adaptive)
+            if watch is not None and (watch.due(accepted + 1, None) or (h_try == remaining and stop == t_end)):
+                try:
+                    msg = watch.check(y_new, accepted + 1, t, h_try)
+                except RUN_ERRORS as exc:
+                    msg = (f"the model refused the state in step {accepted + 1} (t = {t:.10g} -> {t + h_try:.10g}, "
+                           f"h = {h_try:g}): {type(exc).__name__}: {exc}")
+                if msg:
+                    status, message = Status.DIVERGED, msg
+                    break
             t = stop if h_try == remaining else t + h_try
             y, f = y_new, f_new
             accepted += 1
@@ -768,6 +779,7 @@ def _run_scipy(problem):
     #: what evaluates the vector field scipy steps: the compiled kernel, or the model's rhs (stats["rhs"])
     rhs_kind = "numba" if getattr(getattr(model, "kernels", None), "rhs", None) is not None else "numpy"
     for ym in members:
+        watch = energy_watch(model, problem["stepper"], ym, ym, problem["energy_bound"], adaptive=True)
         solver = cls(
             fun,
             t0,
@@ -808,6 +820,15 @@ def _run_scipy(problem):
                 status = Status.DIVERGED
                 message = f"diverged: the state became NaN or inf near t = {solver.t:.10g}"
                 break
+            if watch is not None and (watch.due(steps, None) or solver.status == "finished"):
+                try:
+                    emsg = watch.check(solver.y, steps, t_old, solver.t - t_old)
+                except RUN_ERRORS as exc:
+                    emsg = (f"the model refused the state in step {steps} (t = {t_old:.10g} -> {solver.t:.10g}): "
+                            f"{type(exc).__name__}: {exc}")
+                if emsg:
+                    status, message = Status.DIVERGED, emsg
+                    break
             if guard is not None:
                 gmsg = guard.check(solver.y, solver.t, solver.t - t_old)
                 if gmsg:

@@ -87,8 +87,14 @@ def svd_chart(xi, name="xi", tol=DEGENERATE_TOL):
         raise ValueError(f"{name} must have shape (..., 3, 3); got shape {xi.shape}")
     if not np.all(np.isfinite(xi)):
         raise ValueError(f"{name} contains NaN or inf")
-    det = np.linalg.det(xi)
-    scale = np.max(np.abs(xi), axis=(-2, -1)) ** 3
+    with np.errstate(over="ignore", invalid="ignore"):
+        det = np.linalg.det(xi)
+        scale = np.max(np.abs(xi), axis=(-2, -1)) ** 3
+    if not np.all(np.isfinite(det)):
+        raise ValueError(
+            f"{name} overflows: det {name} is not finite (largest entry {float(np.max(np.abs(xi))):.3g}); the state "
+            "blew up, it is no ellipsoid"
+        )
     if np.any(np.abs(det) <= 1e-14 * scale):
         raise ValueError(
             f"{name} has det {det.ravel()[np.argmin(np.abs(det).ravel())]:.3g} = 0: an axis has collapsed "
