@@ -828,6 +828,7 @@ def _run_scipy(problem):
                             f"{type(exc).__name__}: {exc}")
                 if emsg:
                     status, message = Status.DIVERGED, emsg
+                    steps -= 1  # the refused step is not counted (as in the other drivers)
                     break
             if guard is not None:
                 gmsg = guard.check(solver.y, solver.t, solver.t - t_old)
