@@ -118,7 +118,7 @@ def short_last_step(grid):
 #: so it stays sensible where they cancel (E0 ≈ 0: a bound self-gravitating figure) and has the
 #: energy's units.  An energy error as large as the energy's parts is no longer a run with an
 #: error but a different (or exploded) system: a method working as designed stays orders of
-#: magnitude below it (the README ellipsoid with Störmer–Verlet: 1e-3 relative at h = 0.1), while
+#: magnitude below it (the README ellipsoid with Störmer–Verlet: 4e-3 of the scale at h = 0.1), while
 #: the blow-ups of issue 11 reach 94 to 1e124 times it.
 ENERGY_BOUND = 1.0
 #: the energy is checked after every ENERGY_CHECK_EVERY-th step (accepted step, for the adaptive

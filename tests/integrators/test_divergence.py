@@ -83,8 +83,8 @@ def test_a_sane_run_still_succeeds(readme, method, h):
     model, y = readme
     for sol in _both(model, y, 20.0, h=h, method=method):
         assert sol.status is Status.SUCCESS, sol.message
-        # far inside the bound: the energy error of these runs is < 1e-2 relative (second order at
-        # h = 0.05: measured 4e-4), so the default bound (1 · scale) leaves a margin of 100
+        # far inside the bound: measured max |E − E0|/(T0 + |V0|) = 9e-4 (StormerVerlet, h = 0.05),
+        # 3e-4 (Yoshida4, h = 0.1), 3e-8 (BlanesMoan4); 1e-2 is 10x above the largest, 100x below the bound
         E = model.energy(sol.states[np.all(np.isfinite(sol.states), axis=-1)])
         assert np.max(np.abs(E - model.energy(y))) < 1e-2 * _scale(model, y)
 
