@@ -69,4 +69,5 @@ def require(model, attrs, method_name, what):
     """ValueError unless ``model`` has every attribute in ``attrs``."""
     missing = [a for a in attrs if getattr(model, a, None) is None]
     if missing:
-        raise MethodNotApplicable(f"method {method_name} needs {what}; model {type(model).__name__} has no {', '.join(missing)}")
+        raise MethodNotApplicable(
+            f"method {method_name} needs {what}; model {type(model).__name__} has no {', '.join(missing)}")

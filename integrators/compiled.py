@@ -102,7 +102,8 @@ def plan_arrays(kern, plan):
 # the end of the stretch: t_end, or a save_at time), and st_save[s] != 0 saves the state at
 # its end.  Global step g (1-based) saves when save_every > 0 and g % save_every == 0, when it
 # ends a stretch with st_save set, or (save_last) when it is the last step of the run.
-_SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = _ENERGY = None  # bound per kernel set by _specialise
+# bound per kernel set by _specialise
+_SUBFLOW = _GENERATOR = _EXP_ACT = _STAGE_ACT = _DEXPINV = _MONITOR = _ENERGY = None
 _DIM = 0
 _RHS = None  # the flat rhs kernel, bound for the classical RK walk
 _chart_check = None  # the compiled _chart_check_template of the kernel set, bound likewise
@@ -903,7 +904,7 @@ def solve_fast_path(problem):
     batch, n_state = y0.shape[:-1], y0.shape[-1]
     Y = np.ascontiguousarray(y0.reshape(-1, n_state))
     every = grid.save_every if grid.save_at is None else 0
-    watch = R.energy_watch(model, stepper, problem["y0"], y0, problem["energy_bound"])
+    watch = R.problem_energy_watch(problem, stepper, problem["y0"])
     guard = guards[0] if watch is None else guards[1]
     # a watched splitting does not merge the end sub-flows into the next step at the steps whose
     # state the energy check reads (_walk_splitting_template): it reads whole steps, as numpy does
@@ -960,7 +961,7 @@ def _adaptive_fast_path(problem):
     h_cap = problem["max_step"] or np.inf
     h = min(h, h_cap)
     save_first = save_at is None or save_at[0] == t0
-    watch = R.energy_watch(model, stepper, y0, y0, problem["energy_bound"], adaptive=True)
+    watch = R.problem_energy_watch(problem, stepper, y0, adaptive=True)
     code, ts, states, t, Yf, acc, rej, nonfinite, efail = run_adaptive_rkmk(
         kern, tab, meth.dexpinv_order, Y, f0, t0, t_end, h, h_cap, rtol, atol, meth.safety, meth.factor_min,
         meth.factor_max, meth.error_exponent, max_steps, problem["save_every"], save_at,
@@ -1045,7 +1046,8 @@ def _failed_step(model, stepper, run, member, Y_good, done, t, hk, watch=None, t
         elif run.code[member] == ENERGY:
             status = Status.DIVERGED
             message = (f"diverged: the energy left the sane bound in step {done + 1} (t = {t:.10g} -> {t + hk:.10g}, "
-                       f"h = {hk:g}) in the compiled run: E = {run.chart_info[member, 0]:.3g} (at the bound's threshold)")
+                       f"h = {hk:g}) in the compiled run: E = {run.chart_info[member, 0]:.3g} "
+                       "(at the bound's threshold)")
         else:
             status = Status.DIVERGED
             message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "

@@ -89,15 +89,15 @@ class StepGuard(Protocol):
 @runtime_checkable
 class EnergyMonitor(Protocol):
     """What a model knows of a sane run (``integrators.runs.EnergyWatch``, ``solve(energy_bound=)``):
-    its energy, and the scale T + |V| of the energy's parts at a state — so that the bound
-    |E − E0| ≤ energy_bound · (T0 + |V0|) is sensible when E0 ≈ 0.  A model without
-    ``energy_scale`` is not checked (only NaN/inf end its runs).  The compiled executors evaluate
+    its energy, and ``energy_parts(y) -> (E, T + |V|)``, the energy with the scale of its parts at a
+    state — so that the bound |E − E0| ≤ energy_bound · (T0 + |V0|) is sensible when E0 ≈ 0.  A
+    model without ``energy_parts`` is not checked (only NaN/inf end its runs).  The compiled executors evaluate
     the same energy through the kernel set's ``energy(y, params)``; a Cartesian method's working
     state (ξ, ξ̇) through ``cartesian_energy(xi, xidot)`` (``CartesianSystem``)."""
 
     def energy(self, y: np.ndarray) -> np.ndarray: ...
 
-    def energy_scale(self, y: np.ndarray) -> np.ndarray: ...
+    def energy_parts(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @runtime_checkable

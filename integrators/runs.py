@@ -4,6 +4,8 @@ statuses, the starting step of the adaptive methods, and the model's own step gu
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .solution import Solution, Status
@@ -160,7 +162,9 @@ class EnergyWatch:
     def __init__(self, energy, E0, allowed, bound, scale, every=ENERGY_CHECK_EVERY):
         self.energy, self.bound, self.every = energy, bound, every
         self.E0, self.allowed, self.scale = E0, allowed, scale
-        self.eref = np.ascontiguousarray(np.stack([E0.ravel(), allowed.ravel()], axis=-1), dtype=np.float64)
+        self.eref = np.empty((E0.size, 2))
+        self.eref[:, 0] = E0.ravel()
+        self.eref[:, 1] = allowed.ravel()
 
     def due(self, g, total):
         """Whether the state after step g (1-based) is checked (``total``: the run's last step, or None)."""
@@ -185,22 +189,47 @@ class EnergyWatch:
         )
 
 
-def energy_watch(model, stepper, y0, Y0, bound, adaptive=False):
-    """The run's :class:`EnergyWatch`, or None: ``bound`` None, or a model without ``energy_scale``
-    (``protocols.EnergyMonitor``), or no member with a usable scale.  ``y0`` is the chart state (for
-    the scale), ``Y0`` the stepper's working state (for E0, in the representation stepped)."""
-    scale_of = getattr(model, "energy_scale", None)
+def energy_watch(model, stepper, y0, bound, adaptive=False):
+    """The run's :class:`EnergyWatch`, or None: ``bound`` None, or a model without ``energy_parts``
+    (``protocols.EnergyMonitor``), or no member with a usable scale.  E0 and the scale come from the
+    chart state ``y0`` (a Cartesian method's (ξ, ξ̇) has the same energy to round-off, 1e-16 of the
+    bound)."""
+    parts = getattr(model, "energy_parts", None)
+    if bound is None or parts is None:
+        return None
     energy = _energy_of(model, stepper)
-    if bound is None or scale_of is None or energy is None:
+    if energy is None:
         return None
-    with np.errstate(over="ignore", invalid="ignore"):
-        E0 = np.asarray(energy(Y0), dtype=float)
-        scale = np.broadcast_to(np.asarray(scale_of(y0), dtype=float), E0.shape)
-    usable = np.isfinite(E0) & np.isfinite(scale) & (scale > 0)
-    if not np.any(usable):
-        return None
-    allowed = np.where(usable, bound * np.where(usable, scale, 0.0), np.inf)
-    w = EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)
+    E0, scale = parts(y0)
+    if np.ndim(E0) == 0:  # one trajectory: plain floats (this is on the path of every short solve)
+        e0, sc = float(E0), float(scale)
+        if not (math.isfinite(e0) and math.isfinite(sc) and sc > 0):
+            return None
+        w = EnergyWatch(energy, np.array(e0), np.array(bound * sc), bound, np.array(sc))
+    else:
+        E0 = np.asarray(E0, dtype=float)
+        scale = np.broadcast_to(np.asarray(scale, dtype=float), E0.shape)
+        usable = np.isfinite(E0) & np.isfinite(scale) & (scale > 0)
+        if not np.any(usable):
+            return None
+        allowed = np.where(usable, bound * np.where(usable, scale, 0.0), np.inf)
+        w = EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)
     if adaptive:
         w.unit = "accepted steps"
+    return w
+
+
+def problem_energy_watch(problem, stepper, y0, adaptive=False):
+    """:func:`energy_watch` of a solve() problem, kept in its memo for the same y0 (solve() caches the
+    set-ups of repeated calls, and a repeated short run should not pay for E0 again: ~10 µs)."""
+    memo = problem.get("memo")
+    y0 = np.asarray(y0)
+    key = (y0.shape, y0.tobytes(), adaptive)
+    if memo is not None:
+        hit = memo.get("energy_watch")
+        if hit is not None and hit[0] == key and hit[1] is stepper:
+            return hit[2]
+    w = energy_watch(problem["model"], stepper, y0, problem["energy_bound"], adaptive)
+    if memo is not None:
+        memo["energy_watch"] = (key, stepper, w)
     return w

@@ -18,7 +18,7 @@ from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
-from .runs import (ENERGY_BOUND, ENERGY_CHECK_EVERY, RUN_ERRORS, energy_watch, finish, initial_step, short_last_step,
+from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, problem_energy_watch, initial_step, short_last_step,
                    status_of, step_guard)
 from .solution import Status
 from .splitting import (
@@ -591,7 +591,7 @@ def _run_fixed_loop(problem):
     grid = problem["grid"]  # never over budget: solve() refuses a grid longer than max_steps
     guard = step_guard(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
-    watch = energy_watch(model, stepper, problem["y0"], y, problem["energy_bound"])
+    watch = problem_energy_watch(problem, stepper, problem["y0"])
     total = grid.total
     Y = np.empty((problem["n_out"],) + np.shape(y))
     i = 0
@@ -650,7 +650,7 @@ def _run_adaptive_loop(problem):
     save_at, save_every, max_steps = problem["save_at"], problem["save_every"], problem["max_steps"]
     guard = step_guard(model, fixed_step=False)
     y = problem["y0"]
-    watch = energy_watch(model, stepper, y, y, problem["energy_bound"], adaptive=True)
+    watch = problem_energy_watch(problem, stepper, y, adaptive=True)
     f = model.generator(y)
     h = problem["h"] or initial_step(model, y, t0, t_end, meth.tableau.order_embedded, rtol, atol)
     h_cap = problem["max_step"] or np.inf
@@ -779,7 +779,7 @@ def _run_scipy(problem):
     #: what evaluates the vector field scipy steps: the compiled kernel, or the model's rhs (stats["rhs"])
     rhs_kind = "numba" if getattr(getattr(model, "kernels", None), "rhs", None) is not None else "numpy"
     for ym in members:
-        watch = energy_watch(model, problem["stepper"], ym, ym, problem["energy_bound"], adaptive=True)
+        watch = energy_watch(model, problem["stepper"], ym, problem["energy_bound"], adaptive=True)
         solver = cls(
             fun,
             t0,

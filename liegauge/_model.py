@@ -134,15 +134,15 @@ class Model:
 
     frames: tuple = ()
 
-    def energy_scale(self, y):
-        """T + |V| at ``y`` (..., ): the size of the energy's parts, the scale of the divergence bound
-        of ``integrators.solve`` (``energy_bound``; ``integrators.protocols.EnergyMonitor``), which
-        stays sensible where T and V cancel (E ≈ 0).  T is ``kinetic(y)`` where the model has it, else
-        the whole energy (a free rigid body: V = 0); V = energy − T."""
+    def energy_parts(self, y):
+        """(E, T + |V|) at ``y``, each (...,): the energy and the size of its parts, the scale of the
+        divergence bound of ``integrators.solve`` (``energy_bound``; ``integrators.protocols.EnergyMonitor``),
+        which stays sensible where T and V cancel (E ≈ 0).  T is ``kinetic(y)`` where the model has it,
+        else the whole energy (a free rigid body: V = 0); V = E − T."""
         E = np.asarray(self.energy(y), dtype=float)
         kinetic = getattr(self, "kinetic", None)
         T = np.asarray(kinetic(y), dtype=float) if callable(kinetic) else E
-        return T + np.abs(E - T)
+        return E, T + np.abs(E - T)
 
     #: the compiled kernel set of this model class (``liegauge.kernels``); None: no compiled path
     _kernel_set = None

@@ -153,9 +153,10 @@ def log(R, tol=LOG_TOL, name="R"):
     if np.any(bad):
         i = np.unravel_index(int(np.argmax(bad)), bad.shape) if bad.ndim else ()
         raise ValueError(
-            f"log: {name}{[int(x) for x in i] if i else ''} is not a rotation: ‖{name}ᵗ{name} − I‖_F = {float(d[i]):.3g} (tolerance "
-            f"{tol:g}) and det {name} = {float(det[i]):.3g} (must be +1). log is defined on SO(3) only; pass a "
-            "rotation matrix (e.g. liegauge.SO3.exp(w)), or re-orthogonalise a frame that drifted (its polar factor U Vᵗ from the SVD)"
+            f"log: {name}{[int(x) for x in i] if i else ''} is not a rotation: ‖{name}ᵗ{name} − I‖_F = "
+            f"{float(d[i]):.3g} (tolerance {tol:g}) and det {name} = {float(det[i]):.3g} (must be +1). log is "
+            "defined on SO(3) only; pass a rotation matrix (e.g. liegauge.SO3.exp(w)), or re-orthogonalise a "
+            "frame that drifted (its polar factor U Vᵗ from the SVD)"
         )
     v = vee(R)  # = (sin θ) n  for R = exp(θ n)
     s = np.linalg.norm(v, axis=-1)

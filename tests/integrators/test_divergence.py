@@ -186,8 +186,8 @@ def test_energy_scale_is_the_size_of_the_parts():
     y = model.state(a=(1.3, 1.0, 0.7), omega=(0.0, 0.0, 0.5))
     T, E = float(model.kinetic(y)), float(model.energy(y))
     assert E < 0 < T
-    assert float(model.energy_scale(y)) == pytest.approx(T + abs(E - T), rel=1e-15)
-    assert float(model.energy_scale(y)) > abs(E)
+    assert float(model.energy_parts(y)[1]) == pytest.approx(T + abs(E - T), rel=1e-15)
+    assert float(model.energy_parts(y)[1]) > abs(E)
     body = lg.RigidBody(inertia=(2.0, 1.0, 2 / 3))
     x = body.state(L=(np.cos(1.1), 0.0, np.sin(1.1)))
-    assert float(body.energy_scale(x)) == pytest.approx(float(body.energy(x)), rel=1e-15)  # V = 0
+    assert float(body.energy_parts(x)[1]) == pytest.approx(float(body.energy(x)), rel=1e-15)  # V = 0

@@ -81,7 +81,8 @@ def test_potential_refuses_a_parameter_the_physics_forbids(make, name, bad):
     assert str(e.value).startswith(f"{name} must be") and repr(bad) in str(e.value)
 
 
-@pytest.mark.fault("models", "`jacobi(0.7).state(RigidBody())` (an equilibrium's state for a model it does not belong to)",
+@pytest.mark.fault("models",
+                   "`jacobi(0.7).state(RigidBody())` (an equilibrium's state for a model it does not belong to)",
                    "TypeError naming the model's type and the models that apply")
 def test_equilibrium_state_refuses_a_model_it_does_not_belong_to():
     eq = lg.equilibria.jacobi(0.7)
