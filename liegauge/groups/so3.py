@@ -124,11 +124,11 @@ def exp(w):
     return _kern.so3_exp(_vec(w))  # the compiled Rodrigues kernel (liegauge.kernels._rodrigues)
 
 
-#: ‖RᵗR − I‖_F above which ``log`` refuses its argument.  The frames of the classical (non-Lie)
-#: methods leave SO(3) by their local error (RK4 and DOP853 frames are compared with ``log`` by
-#: ``validation.reference.compare``), so this is far above round-off; it is far below the defect of
-#: anything that is not near a rotation (2I: 5.2, a reflection has det −1).  For a defect d the
-#: returned angle is off by O(d).
+#: ‖RᵗR − I‖_F above which ``log`` refuses its argument: far above round-off and the drift of a
+#: frame carried by a Lie-group method or a heyoka reference (≲ 1e-12), and a frame continued from a
+#: classical method at a sensible step (RK4 at h = 0.01: ~1e-9); far below the defect of anything
+#: that is not near a rotation (2I: 5.2; a reflection has det −1).  For a defect d the returned
+#: angle is off by O(d).  Error measures on frames that are not rotations pass ``tol=None``.
 LOG_TOL = 1e-4
 
 
@@ -139,12 +139,21 @@ def log(R, tol=LOG_TOL, name="R"):
     ``tol``) if ‖RᵗR − I‖_F > ``tol`` (``LOG_TOL``) or det R ≤ 0 — the formulas below read an
     angle out of any matrix, so a non-rotation would silently get an answer.  A matrix holding
     NaN or inf (e.g. a failed run's saved state) gives NaN, as every other verb does.
+    ``tol=None`` skips the check, on purpose: for error measures on frames that are not rotations
+    (the frames of the classical methods, which leave SO(3) by their truncation error,
+    ``validation.reference.compare``), where the formula's angle is the wanted diagnostic.
 
     θ is computed with ``atan2(|vee(R - Rᵗ)|/2, (tr R - 1)/2)`` (well conditioned everywhere);
     near θ = π the axis is read from the symmetric part ``(R + Rᵗ)/2 = cos θ I + (1 - cos θ) n nᵗ``
     and its sign from the antisymmetric part, because ``sin θ → 0`` there.
     """
     R = _mat(R, name)
+    if tol is not None:
+        _check_rotation_for_log(R, tol, name)
+    return _log(R)
+
+
+def _check_rotation_for_log(R, tol, name):
     finite = np.all(np.isfinite(R), axis=(-2, -1))
     with np.errstate(invalid="ignore"):
         d = orthogonality_defect(R)
@@ -156,8 +165,11 @@ def log(R, tol=LOG_TOL, name="R"):
             f"log: {name}{[int(x) for x in i] if i else ''} is not a rotation: ‖{name}ᵗ{name} − I‖_F = "
             f"{float(d[i]):.3g} (tolerance {tol:g}) and det {name} = {float(det[i]):.3g} (must be +1). log is "
             "defined on SO(3) only; pass a rotation matrix (e.g. liegauge.SO3.exp(w)), or re-orthogonalise a "
-            "frame that drifted (its polar factor U Vᵗ from the SVD)"
+            "frame that drifted (its polar factor U Vᵗ from the SVD), or pass tol=None for an error measure"
         )
+
+
+def _log(R):
     v = vee(R)  # = (sin θ) n  for R = exp(θ n)
     s = np.linalg.norm(v, axis=-1)
     c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)

@@ -200,7 +200,7 @@ class FakeBackend(StudyBackend):
         assert np.allclose(ref.t[idx], sol.t, atol=1e-12, rtol=0), "score at times the reference lacks"
         model = ref.model
         Ry, Rr = model.R(sol.states), model.R(ref.states[idx])
-        R = np.linalg.norm(lg.SO3.log(np.swapaxes(Rr, -1, -2) @ Ry), axis=-1)
+        R = np.linalg.norm(lg.SO3.log(np.swapaxes(Rr, -1, -2) @ Ry, tol=None), axis=-1)
         L_err = np.linalg.norm(model.L(sol.states) - model.L(ref.states[idx]), axis=-1)
         return {"t": sol.t, "source": "samples", "R": R, "L": L_err}  # the keys reference.score gives
 

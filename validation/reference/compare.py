@@ -53,7 +53,8 @@ def _align_chart(Rs, Ss, Rr, Sr):
 
 def _angle(Ra, Rb):
     """‖log(Ra^t Rb)‖ (rotation angle)."""
-    return np.linalg.norm(SO3.log(np.swapaxes(Ra, -1, -2) @ Rb), axis=-1)
+    # tol=None: the frames of classical methods are not rotations; the angle of log is the error measure
+    return np.linalg.norm(SO3.log(np.swapaxes(Ra, -1, -2) @ Rb, tol=None), axis=-1)
 
 
 def _get(sol, key):
