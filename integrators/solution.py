@@ -12,7 +12,9 @@ class Status(str, enum.Enum):
     """How a run ended.  Failures during a run come back as a status, never as an exception."""
 
     SUCCESS = "success"
-    #: a NaN or inf appeared in the state
+    #: a NaN or inf appeared in the state, the energy left the bound of ``solve(energy_bound=)``
+    #: (|E − E0| > energy_bound · (T0 + |V0|), checked every 16 steps and at the last), the model
+    #: refused a state during the run, or a Cartesian run's final (ξ, ξ̇) is no ellipsoid (overflow)
     DIVERGED = "diverged"
     #: ``max_steps`` (accepted + rejected attempts) ran out before ``t_end``
     MAX_STEPS = "max_steps"
@@ -34,7 +36,8 @@ class Solution:
     * ``stats``: ``steps`` (accepted), ``rejected``, ``wall_time`` (s), ``method``, and for
       fixed-step methods ``h``.
     * ``t_final``, ``y_final``: the last state reached (saved or not; for a failed run the last
-      good state).
+      good state: the state before the step that failed — for the energy bound, the state before
+      the checked step, itself up to 15 steps past the last check).
     * ``cartesian``: for the Cartesian methods, (n_saved, *batch, 18) states (ξ, ξ̇) — kept
       because the conversion back to the chart fails at degenerate shapes (those chart states
       are NaN and the message says so).
