@@ -68,7 +68,8 @@ def test_fixed_grid_description_matches_the_materialised_grid(t0, t_end, h, save
         assert grid.n_saved(g) == int(np.count_nonzero(save[: g + 1]))
 
 
-@pytest.mark.fault('solve', '`h = 1e-8, t_end = 1e3` (10¹¹ steps, grid of 5.6 TB)', 'status `max_steps` at once, < 0.5 MB allocated')
+@pytest.mark.fault('solve', '`h = 1e-8, t_end = 1e3` (10¹¹ steps, grid of 5.6 TB)',
+                   'status `max_steps` at once, < 0.5 MB allocated')
 @pytest.mark.parametrize("fast", [True, False], ids=["compiled", "numpy"])
 def test_huge_step_count_allocates_no_grid(fast, monkeypatch):
     """h = 1e-8 to t_end = 1e3 is 1e11 steps (a materialised grid: 5.6 TB), over the default

@@ -283,7 +283,8 @@ def test_diverged_keeps_the_states_saved_so_far():
     assert np.array_equal(sol.y_final, sol.states[-1])
 
 
-@pytest.mark.fault('solve', 'a fixed grid of more steps than `max_steps`', 'status `max_steps` at once, nothing run, the steps needed in the message')
+@pytest.mark.fault('solve', 'a fixed grid of more steps than `max_steps`',
+                   'status `max_steps` at once, nothing run, the steps needed in the message')
 def test_max_steps_status(body, y_body):
     # a fixed grid of 100 steps is over a budget of 10 before it starts: nothing is run
     for compiled in (True, False):
@@ -455,7 +456,8 @@ def test_chart_guard_says_when_the_step_size_and_not_the_chart_is_the_limit():
         assert "step too large" in sol.message and "the step size is the limit, not the chart" in sol.message
 
 
-@pytest.mark.fault('solve', '`h = 5` over a span of 1', 'one step of 1 taken; the message says `the last step shortened to 1`')
+@pytest.mark.fault('solve', '`h = 5` over a span of 1',
+                   'one step of 1 taken; the message says `the last step shortened to 1`')
 def test_a_step_longer_than_the_span_is_reported_as_taken(body, y_body):
     """h = 5 over a span of 1: one step of 1 is taken, and the message says so (both paths)."""
     for compiled in (True, False):
