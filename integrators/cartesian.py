@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import Method, Stepper
+from ._base import Method, MethodNotApplicable, Stepper
 from .plans import compose_plan, strang_plan
 
 #: the two exactly solvable parts of the Cartesian form; Störmer–Verlet's default order is
@@ -39,9 +39,15 @@ def check_cartesian(method_name, model):
         if getattr(model, a, None) is None
     ]
     if missing:
-        raise ValueError(
+        raise MethodNotApplicable(
             f"method {method_name} works on the Cartesian form m ξ̈ = −∂V/∂ξ; model {type(model).__name__} "
             f"has no {', '.join(missing)} (only the Riemann ellipsoid has a Cartesian form)"
+        )
+    why = getattr(model, "cartesian_splitting_refusal", None)  # protocols.CartesianSystem
+    if why:
+        raise MethodNotApplicable(
+            f"method {method_name} splits the Cartesian form into an exact drift and an exact kick by a force "
+            f"F(ξ) of ξ alone; it does not apply to model {type(model).__name__}: {why}"
         )
 
 
@@ -89,10 +95,13 @@ class CartesianPlanStepper(Stepper):
     def to_chart(self, Y):
         """Chart states of Cartesian states Y (..., 18); NaN where the shape is degenerate.
 
-        Returns (states, n_failed)."""
+        Returns (states, n_failed); ``errors`` holds the first refusal (a ValueError: the model's
+        ChartSingularError, whose ``status`` is "chart_singular", or a non-finite / non-GL+(3) ξ)."""
         Y = np.asarray(Y, dtype=float)
+        self.errors = []
         try:
-            return self.model.from_cartesian_flat(Y), 0
+            with np.errstate(over="ignore", invalid="ignore"):
+                return self.model.from_cartesian_flat(Y), 0
         except ValueError:
             pass
         flat = Y.reshape(-1, Y.shape[-1])
@@ -100,9 +109,12 @@ class CartesianPlanStepper(Stepper):
         failed = 0
         for i, Yi in enumerate(flat):
             try:
-                out[i] = self.model.from_cartesian_flat(Yi)
-            except ValueError:  # ChartSingularError or a non-finite / non-GL+(3) ξ
+                with np.errstate(over="ignore", invalid="ignore"):
+                    out[i] = self.model.from_cartesian_flat(Yi)
+            except ValueError as exc:  # ChartSingularError or a non-finite / non-GL+(3) ξ
                 failed += 1
+                if not self.errors:
+                    self.errors.append(exc)
         return out.reshape(Y.shape[:-1] + (self.model.n_state,)), failed
 
 

@@ -13,12 +13,13 @@ import time
 import numpy as np
 
 from . import tableaux as T
-from ._base import Method
+from ._base import Method, MethodNotApplicable
 from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
-from .runs import RUN_ERRORS, finish, initial_step, short_last_step, status_of, step_guard
+from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, problem_energy_watch, initial_step, short_last_step,
+                   status_of, step_guard)
 from .solution import Status
 from .splitting import (
     BLANESMOAN4,
@@ -84,6 +85,18 @@ def method_table_markdown() -> str:
     return "\n".join(lines)
 
 
+def applicable_methods(model, y0):
+    """Names of the methods of :data:`METHODS` whose ``make_stepper`` accepts ``model`` (at ``y0``)."""
+    names = []
+    for name, m in METHODS.items():
+        try:
+            m.make_stepper(model, y0, 0.01, None)
+        except ValueError:
+            continue
+        names.append(name)
+    return names
+
+
 def get_method(method) -> Method:
     if isinstance(method, Method):
         return method
@@ -96,6 +109,24 @@ def get_method(method) -> Method:
 # --------------------------------------------------------------------------------------------
 # Argument checks
 # --------------------------------------------------------------------------------------------
+
+
+def _check_model(model):
+    """TypeError unless ``model`` is an instance with the ``System`` protocol's methods
+    (``integrators.protocols.System``): not None, not a class."""
+    if model is None:
+        raise TypeError("model must be a model instance (e.g. liegauge.RiemannEllipsoid(potential=...)); got None")
+    if isinstance(model, type):
+        raise TypeError(
+            f"model must be a model instance, not the class {model.__name__}: call it first, "
+            f"e.g. {model.__name__}(...)"
+        )
+    missing = [a for a in ("check_state", "n_state") if getattr(model, a, None) is None]
+    if missing:
+        raise TypeError(
+            f"model must implement the integrators.protocols.System protocol (n_state, rhs, check_state, energy); "
+            f"{type(model).__name__} object {model!r} has no {', '.join(missing)}"
+        )
 
 
 def _finite_float(name, v):
@@ -304,11 +335,11 @@ _SET_UP_KINDS = ("splitting", "composition", "rkmk")
 
 
 def _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-                check_frames, project):
+                check_frames, project, energy_bound=ENERGY_BOUND):
     if save_at is not None or h is None or rtol is not None or atol is not None or max_step is not None or project:
         return None
     key = (id(model), method if isinstance(method, str) else id(method), t_end, h, save_every, t0, max_steps,
-           order, bool(check_frames), np.shape(y0))
+           order, bool(check_frames), np.shape(y0), energy_bound)
     try:
         hash(key)
     except TypeError:  # e.g. order given as a list
@@ -316,10 +347,22 @@ def _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0
     return key
 
 
+def _check_energy_bound(v):
+    if v is None:
+        return None
+    if isinstance(v, (bool, np.bool_)):
+        raise ValueError(f"energy_bound must be a positive number or None (no energy check); got {v!r}")
+    x = _finite_float("energy_bound", v)
+    if x <= 0:
+        raise ValueError(f"energy_bound must be a positive number or None (no energy check); got {v!r}")
+    return x
+
+
 def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-            check_frames, project):
+            check_frames, project, energy_bound=ENERGY_BOUND):
     """solve()'s argument checks and set-up: the problem dict its drivers take."""
     meth = get_method(method)
+    energy_bound = _check_energy_bound(energy_bound)
     t0 = _finite_float("t0", t0)
     t_end = _finite_float("t_end", t_end)
     if not t_end > t0:
@@ -371,7 +414,11 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         if h is None:
             raise ValueError(f"method {meth.name} has a fixed step: pass h= (a positive step size)")
 
-    stepper = meth.make_stepper(model, y0, h if h is not None else (t_end - t0) / 100, order)
+    try:
+        stepper = meth.make_stepper(model, y0, h if h is not None else (t_end - t0) / 100, order)
+    except MethodNotApplicable as exc:
+        raise MethodNotApplicable(f"{exc}. Methods that apply to {type(model).__name__}: "
+                                  f"{', '.join(applicable_methods(model, y0))}") from None
     if project:
         if meth.adaptive or isinstance(meth, ScipyMethod):
             raise ValueError(f"project=True is for fixed-step methods; {meth.name} is adaptive")
@@ -396,6 +443,7 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         order=order,
         stepper=stepper,
         max_step=max_step,
+        energy_bound=energy_bound,
     )
     if not meth.adaptive:
         # the grid is a description (O(stretches)); the step budget and the output size are
@@ -429,6 +477,7 @@ def solve(
     check_frames=True,
     project=False,
     compiled=True,
+    energy_bound=ENERGY_BOUND,
 ):
     """Integrate ``model`` from ``y0`` at ``t0`` to ``t_end`` with a method of :data:`METHODS`.
 
@@ -450,8 +499,17 @@ def solve(
     generic numpy path even where the model has compiled kernels (for comparisons; the compiled
     path, ``integrators.compiled``, is taken by every method of a model with kernels otherwise).
 
-    Returns a :class:`Solution`; failures during the run (NaN, ``max_steps``, step-size
-    underflow, chart singularity) come back as its ``status`` with the states saved so far.
+    ``energy_bound`` (default ``runs.ENERGY_BOUND`` = 1): a run whose energy leaves
+    |E − E0| ≤ energy_bound · (T0 + |V0|) (E0, T0, V0: energy, kinetic and |potential| energy at
+    t0, from the model's ``energy`` and ``energy_scale``, ``protocols.EnergyMonitor``) ends
+    ``diverged``, with the step and time in the message, as a NaN/inf state does at once.  The
+    energy is checked after every ``runs.ENERGY_CHECK_EVERY``-th (= 16) step (accepted step, for
+    the adaptive methods) and after the last, at the same steps on the compiled and numpy paths
+    (so a blow-up is reported within 16 steps of leaving the bound).  ``None`` turns the check off
+    (NaN/inf still end the run); a model without ``energy_scale`` is not checked.
+
+    Returns a :class:`Solution`; failures during the run (NaN, energy out of bound, ``max_steps``,
+    step-size underflow, chart singularity) come back as its ``status`` with the states saved so far.
 
     Fixed steps: the grid is never materialised (:class:`FixedGrid`), so memory is O(saved
     states).  A grid longer than ``max_steps`` steps is known to be over budget before the run:
@@ -461,8 +519,9 @@ def solve(
     sized before the run: more than ``MAX_OUTPUT_FRACTION`` of the memory available raises
     ``ValueError`` naming ``save_every``/``save_at``/``h``.
     """
+    _check_model(model)
     key = _set_up_key(model, method, y0, t_end, h, save_every, save_at, rtol, atol, t0, max_steps, order, max_step,
-                      check_frames, project)
+                      check_frames, project, energy_bound)
     problem = _SET_UPS.get(key) if key is not None else None
     if problem is not None and problem["model"] is model:  # the same call as before but for y0's values
         y0 = model.check_state(y0, "y0") if check_frames else model.check_state(y0, "y0", frames=False)
@@ -470,7 +529,7 @@ def solve(
         _check_output_size(problem["grid"], problem["n_done"], problem["n_out"], problem["per_save"])
     else:
         problem = _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, max_steps, order,
-                          max_step, check_frames, project)
+                          max_step, check_frames, project, energy_bound)
         if key is not None and problem["method"].kind in _SET_UP_KINDS:
             if len(_SET_UPS) >= _SET_UPS_MAX:
                 del _SET_UPS[next(iter(_SET_UPS))]
@@ -532,6 +591,8 @@ def _run_fixed_loop(problem):
     grid = problem["grid"]  # never over budget: solve() refuses a grid longer than max_steps
     guard = step_guard(model, fixed_step=True) if stepper.chart_guard else None
     y = stepper.initial(problem["y0"])
+    watch = problem_energy_watch(problem, stepper, problem["y0"])
+    total = grid.total
     Y = np.empty((problem["n_out"],) + np.shape(y))
     i = 0
     if grid.save0:
@@ -550,17 +611,20 @@ def _run_fixed_loop(problem):
                     status, message = Status.CHART_SINGULAR, msg
                     break
                 y_new = step(y, t, hk)
+                if not np.all(np.isfinite(y_new)):
+                    status = Status.DIVERGED
+                    message = (f"diverged: the state became NaN or inf in step {g + 1} (t = {t:.10g} -> "
+                               f"{t + hk:.10g}, h = {hk:g})")
+                    break
+                msg = watch.check(y_new, g + 1, t, hk) if watch is not None and watch.due(g + 1, total) else None
+                if msg:
+                    status, message = Status.DIVERGED, msg
+                    break
             except RUN_ERRORS as exc:
                 status = status_of(exc)
                 message = (
                     f"the model refused the state in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}): "
                     f"{type(exc).__name__}: {exc}"
-                )
-                break
-            if not np.all(np.isfinite(y_new)):
-                status = Status.DIVERGED
-                message = (
-                    f"diverged: the state became NaN or inf in step {g + 1} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g})"
                 )
                 break
             y = y_new
@@ -586,6 +650,7 @@ def _run_adaptive_loop(problem):
     save_at, save_every, max_steps = problem["save_at"], problem["save_every"], problem["max_steps"]
     guard = step_guard(model, fixed_step=False)
     y = problem["y0"]
+    watch = problem_energy_watch(problem, stepper, y, adaptive=True)
     f = model.generator(y)
     h = problem["h"] or initial_step(model, y, t0, t_end, meth.tableau.order_embedded, rtol, atol)
     h_cap = problem["max_step"] or np.inf
@@ -635,6 +700,16 @@ def _run_adaptive_loop(problem):
             y_new, f_new, err = y, f, np.inf
             last_refusal = f" (the last rejected attempt raised {type(exc).__name__}: {exc})"
         if np.isfinite(err) and err <= 1.0 and np.all(np.isfinite(y_new)):
+            # the energy bound, at every ENERGY_CHECK_EVERY-th accepted step and the last (as compiled_adaptive)
+            if watch is not None and (watch.due(accepted + 1, None) or (h_try == remaining and stop == t_end)):
+                try:
+                    msg = watch.check(y_new, accepted + 1, t, h_try)
+                except RUN_ERRORS as exc:
+                    msg = (f"the model refused the state in step {accepted + 1} (t = {t:.10g} -> {t + h_try:.10g}, "
+                           f"h = {h_try:g}): {type(exc).__name__}: {exc}")
+                if msg:
+                    status, message = Status.DIVERGED, msg
+                    break
             t = stop if h_try == remaining else t + h_try
             y, f = y_new, f_new
             accepted += 1
@@ -704,6 +779,7 @@ def _run_scipy(problem):
     #: what evaluates the vector field scipy steps: the compiled kernel, or the model's rhs (stats["rhs"])
     rhs_kind = "numba" if getattr(getattr(model, "kernels", None), "rhs", None) is not None else "numpy"
     for ym in members:
+        watch = energy_watch(model, problem["stepper"], ym, problem["energy_bound"], adaptive=True)
         solver = cls(
             fun,
             t0,
@@ -744,6 +820,16 @@ def _run_scipy(problem):
                 status = Status.DIVERGED
                 message = f"diverged: the state became NaN or inf near t = {solver.t:.10g}"
                 break
+            if watch is not None and (watch.due(steps, None) or solver.status == "finished"):
+                try:
+                    emsg = watch.check(solver.y, steps, t_old, solver.t - t_old)
+                except RUN_ERRORS as exc:
+                    emsg = (f"the model refused the state in step {steps} (t = {t_old:.10g} -> {solver.t:.10g}): "
+                            f"{type(exc).__name__}: {exc}")
+                if emsg:
+                    status, message = Status.DIVERGED, emsg
+                    steps -= 1  # the refused step is not counted (as in the other drivers)
+                    break
             if guard is not None:
                 gmsg = guard.check(solver.y, solver.t, solver.t - t_old)
                 if gmsg:
