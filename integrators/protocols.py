@@ -101,6 +101,15 @@ class EnergyMonitor(Protocol):
 
 
 @runtime_checkable
+class ExactFlow(Protocol):
+    """A system that knows its exact solution (method ``"Exact"``, ``integrators.exact``):
+    ``exact_flow(y0, t)`` -> the states (len(t), n_state) at the times ``t`` from ``y0`` at t = 0
+    (one initial state; the method loops over an ensemble)."""
+
+    def exact_flow(self, y0: np.ndarray, t: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
 class Kernels(Protocol):
     """Compiled (numba) kernels of a system, for the compiled executors (``integrators.compiled``):
     ``subflow(part, y, tau, params)`` in place, ``generator(y, params, out)``, ``exp_act(u, y, out)``,

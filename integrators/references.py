@@ -64,6 +64,11 @@ REFERENCES: dict[str, str] = {
         "F. Fassò, Comparison of splitting algorithms for the rigid body, J. Comput. Phys. 189 "
         "(2003) 527-538 (the ordering of the sub-flows changes the error constant)."
     ),
+    "CelledoniFassoSafstromZanna2008": (
+        "E. Celledoni, F. Fassò, N. Säfström, A. Zanna, The exact computation of the free rigid body "
+        "motion and its use in splitting methods, SIAM J. Sci. Comput. 30 (2008) 2084-2112 (ACM TOMS "
+        "algorithm 903; liegauge.rigid_exact re-derives each formula in this package's conventions)."
+    ),
     "Yoshida1990": (
         "H. Yoshida, Construction of higher order symplectic integrators, Phys. Lett. A 150 (1990) "
         "262-268 (the triple jump; Table 1: the sixth-order solution A)."

@@ -16,6 +16,7 @@ from . import tableaux as T
 from ._base import Method, MethodNotApplicable
 from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
+from .exact import ExactMethod, run_exact
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
 from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, problem_energy_watch, initial_step, short_last_step,
@@ -63,6 +64,7 @@ def _registry():
         CartesianSplitting("StormerVerlet", 2, "Verlet1967"),
         CartesianSplitting("StormerVerletYoshida4", 4, "Yoshida1990", gammas=YOSHIDA4.gammas),
         CartesianSplitting("StormerVerletYoshida6", 6, "Yoshida1990", gammas=YOSHIDA6.gammas),
+        ExactMethod(),
     ]
     return {m.name: m for m in ms}
 
@@ -81,6 +83,7 @@ def method_table_markdown() -> str:
     disagree with the code."""
     lines = ["| method | order | kind | stages | adaptive | reference |", "|---|---|---|---|---|---|"]
     for name, order, kind, stages, adaptive, ref in method_table():
+        order = "exact" if kind == "exact" else order
         lines.append(f"| {name} | {order} | {kind} | {stages} | {'yes' if adaptive else 'no'} | {ref} |")
     return "\n".join(lines)
 
@@ -411,7 +414,7 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
                 f"method {meth.name} has a fixed step: pass h= (rtol and atol are for the adaptive methods "
                 f"{', '.join(n for n, m in METHODS.items() if m.adaptive)})"
             )
-        if h is None:
+        if h is None and meth.kind != "exact":  # Exact takes h only as the output spacing
             raise ValueError(f"method {meth.name} has a fixed step: pass h= (a positive step size)")
 
     try:
@@ -445,7 +448,12 @@ def _set_up(model, y0, t_end, h, method, save_every, save_at, rtol, atol, t0, ma
         max_step=max_step,
         energy_bound=energy_bound,
     )
-    if not meth.adaptive:
+    if meth.kind == "exact":
+        if order is not None:
+            raise ValueError("order= orders the sub-flows of a splitting; method Exact has none")
+        if h is not None and save_at is None:  # the output times: the fixed grid of h and save_every
+            problem["grid"] = FixedGrid(t0, t_end, h, save_every, save_at)
+    elif not meth.adaptive:
         # the grid is a description (O(stretches)); the step budget and the output size are
         # settled here, before anything of the run's size is allocated
         grid = FixedGrid(t0, t_end, h, save_every, save_at)
@@ -535,6 +543,11 @@ def solve(
                 del _SET_UPS[next(iter(_SET_UPS))]
             _SET_UPS[key] = problem
     meth = problem["method"]
+    if meth.kind == "exact":  # the model's own exact flow at the output times (integrators.exact)
+        start = time.perf_counter()
+        sol = run_exact(problem, finish)
+        sol.stats["wall_time"] = time.perf_counter() - start
+        return sol
     if not meth.adaptive and problem["grid"].total > problem["max_steps"]:
         return _over_budget(problem)
     if compiled and not project:  # the compiled paths know no projection

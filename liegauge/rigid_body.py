@@ -21,6 +21,7 @@ from . import kernels as _kern
 from ._model import PAIRS, Model, positive_scalar, rotate_vec, rotation, vector3
 from .groups import Product
 from .groups import so3 as SO3
+from .rigid_exact import free_rigid_body_flow
 
 
 class RigidBody(Model):
@@ -101,6 +102,15 @@ class RigidBody(Model):
 
     def invariants(self, y):
         return {"energy": self.energy(y), "casimir_L": self.casimir(y), "L_lab": self.L_lab(y)}
+
+    def exact_flow(self, y0, t):
+        """The exact solution from one state ``y0`` at the times ``t`` (len(t), 12): L by Jacobi
+        elliptic functions, R through the elliptic integral of the third kind
+        (``liegauge.rigid_exact``; method ``"Exact"`` of ``integrators.solve``).  Raises
+        ``rigid_exact.ExactFlowError`` (a ValueError) on the separatrix."""
+        y0 = np.asarray(y0, dtype=float)
+        R, L = free_rigid_body_flow(self.inertia, self.R(y0), self.L(y0), np.asarray(t, dtype=float))
+        return np.concatenate([R.reshape(R.shape[:-2] + (9,)), L], axis=-1)
 
     # -- vector fields -------------------------------------------------------------------
     def generator(self, y):

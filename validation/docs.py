@@ -26,9 +26,8 @@ def method_table():
         key = getattr(m, "reference_key", "") or ""
         if key and key not in keys:
             keys.append(key)
-        rows.append(
-            f"| `{name}` | {m.kind} | {m.order} | {m.stages} | {'yes' if m.adaptive else 'no'} | [{key}] |"
-        )
+        order = "exact" if m.kind == "exact" else m.order
+        rows.append(f"| `{name}` | {m.kind} | {order} | {m.stages} | {'yes' if m.adaptive else 'no'} | [{key}] |")
     rows.append("")
     rows.extend(f"* [{k}] {REFERENCES[k]}" for k in keys)
     return "\n".join(rows)

@@ -700,7 +700,8 @@ ALL_COMPILED = ["LieEuler", "RKMK2", "RKMK3", "RKMK4", "CG3", "CF4", "LieTrotter
 def test_every_fixed_step_method_is_compiled():
     import integrators as itg
 
-    fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive)
+    # (method Exact evaluates the model's exact flow: nothing is stepped, so there is nothing to compile)
+    fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive and m.kind != "exact")
     assert fixed == sorted(ALL_COMPILED + ["BlanesMoan4", "BlanesMoan6"])
 
 

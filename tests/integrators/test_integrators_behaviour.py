@@ -16,7 +16,7 @@ from liegauge.groups import Product, Rn
 REQUIRED = (
     "LieEuler RKMK2 RKMK3 RKMK4 RKMK45 CG3 CF4 LieTrotter Strang Yoshida4 Suzuki4 McLachlan4 Yoshida6 "
     "KahanLi6 KahanLi8 BlanesMoan4 BlanesMoan6 RK4 DOP853 RK45 StormerVerlet StormerVerletYoshida4 "
-    "StormerVerletYoshida6"
+    "StormerVerletYoshida6 Exact"
 ).split()
 
 
@@ -73,6 +73,9 @@ def test_registry_has_exactly_the_required_methods():
     assert list(itg.METHODS) == REQUIRED
     for name, m in itg.METHODS.items():
         assert m.name == name
+        if m.kind == "exact":  # the model's exact flow: no discretisation, no stages (order 0 by convention)
+            assert m.order == 0 and m.stages == 0 and len(m.reference) > 20
+            continue
         assert isinstance(m.order, int) and m.order >= 1
         assert m.kind in {
             "rkmk",

@@ -148,7 +148,8 @@ def fitted_order(hs, errs, floor=FLOOR):
     return fit["order"], fit["points"]
 
 
-CASES = [(p, m) for p in ("rigid_body", "riemann") for m in itg.METHODS] + [
+# (method Exact has no step-size order: tests/integrators/test_exact_method.py)
+CASES = [(p, m) for p in ("rigid_body", "riemann") for m, meth in itg.METHODS.items() if meth.kind != "exact"] + [
     ("henon_heiles", m) for m in WINDOWS["henon_heiles"]
 ]
 

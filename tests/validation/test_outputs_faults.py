@@ -257,7 +257,7 @@ def test_a_kill_mid_checkpoint_write_leaves_the_last_checkpoint(tmp_path):
 @pytest.mark.fault("study", "SIGKILL of a running `study` process, then the same study again",
                    "the finished tasks are reused (not rerun), the rest run, and the records equal an "
                    "uninterrupted study's")
-def test_a_killed_study_resumes(no_plots, tmp_path):
+def test_a_killed_study_resumes(no_plots, tmp_path, monkeypatch):
     out = tmp_path / "s"
     # 0.2 s per solve call, 2 calls per task (a warm-up and the run) for the first task of a
     # method, 1 after: 6 tasks take about 2 s; the kill comes after 2 records
@@ -276,6 +276,7 @@ def test_a_killed_study_resumes(no_plots, tmp_path):
     first = store.load()
     assert 2 <= len(first) < 6
     calls = tmp_path / "calls.txt"
+    monkeypatch.setattr(study.tasks, "MIN_TIMING", 0.0)  # one solve call per timed task: the count below
     res = study.run_study(study.parse_config(SMALL), out, workers=1, backend=FakeBackend(calls_file=calls),
                           progress=False)
     again = {r["key"]: r for r in res["records"]}
