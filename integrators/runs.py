@@ -111,7 +111,9 @@ def initial_step(model, y0, t0, t_end, order, rtol, atol):
 def short_last_step(grid):
     """The message's note on a shortened last step (h longer than the span, or not dividing it)."""
     hl = float(grid.st_hl[-1])
-    return "" if hl == grid.h else f" (the last step shortened to {hl:.10g})"
+    # the last step lands on t_end exactly, so it also absorbs the round-off of t0 + k·h (a few
+    # ulps of t_end): only a real shortening is worth a note (t_end = 20, h = 0.01 has none)
+    return "" if abs(hl - grid.h) <= 1e-9 * grid.h else f" (the last step shortened to {hl:.10g})"
 
 
 # -- the divergence bound: a run whose energy leaves a sane bound ends `diverged` ---------------------

@@ -295,3 +295,13 @@ def test_scipy_methods_say_which_rhs_they_stepped():
     with pytest.warns(lg.kernels.SlowPathWarning):
         sol = itg.solve(model, y, 0.5, method="DOP853", rtol=1e-8, atol=1e-10)
     assert sol.success and sol.stats["rhs"] == "numpy"
+
+
+def test_no_shortened_step_note_when_h_divides_the_span():
+    """t_end = 20, h = 0.01: the last step absorbs only the round-off of t0 + k·h (|Δ| ~ 1e-15), so
+    the message has no "shortened" note; t_end = 1.234, h = 0.01 does shorten it (to 0.004)."""
+    body, y0 = _body()
+    sol = itg.solve(body, y0, t_end=20.0, h=0.01, method="Strang", save_every=2000)
+    assert sol.success and "shortened" not in sol.message
+    sol = itg.solve(body, y0, t_end=1.234, h=0.01, method="Strang")
+    assert "the last step shortened to 0.004" in sol.message
