@@ -89,6 +89,16 @@ REFERENCES: dict[str, str] = {
         "for ordinary differential equations, Math. Comp. 66 (1997) 1089-1099 (s9odr6a and "
         "s17odr8a; 26-digit values as reproduced in Hairer-Lubich-Wanner, GNI, Sect. V.3.2)."
     ),
+    "McLachlan1995": (
+        "R. I. McLachlan, On the numerical integration of ordinary differential equations by "
+        "symmetric composition methods, SIAM J. Sci. Comput. 16 (1995) 151-168 (the two-stage "
+        "second-order splitting of smallest error, b = 0.1932)."
+    ),
+    "OmelyanMryglodFolk2002": (
+        "I. P. Omelyan, I. M. Mryglod, R. Folk, Optimized Forest-Ruth- and Suzuki-like algorithms for "
+        "integration of motion in many-body systems, Comput. Phys. Commun. 146 (2002) 188-202 (PEFRL, "
+        "the order-4 position-extended Forest-Ruth-like splitting)."
+    ),
     "BlanesMoan2002": (
         "S. Blanes, P. C. Moan, Practical symplectic partitioned Runge-Kutta and Runge-Kutta-Nyström "
         "methods, J. Comput. Appl. Math. 142 (2002) 313-330 (S4, the 6-stage order-4 and "

@@ -25,6 +25,8 @@ from .solution import Status
 from .splitting import (
     BLANESMOAN4,
     BLANESMOAN6,
+    MCLACHLAN2,
+    OMELYAN4,
     KAHANLI6,
     KAHANLI8,
     MCLACHLAN4,
@@ -56,7 +58,7 @@ def _registry():
         Splitting(t.name, "strang", t.order, t.reference, gammas=t.gammas)
         for t in (YOSHIDA4, SUZUKI4, MCLACHLAN4, YOSHIDA6, KAHANLI6, KAHANLI8)
     ]
-    ms += [TwoPartSplitting(BLANESMOAN4), TwoPartSplitting(BLANESMOAN6)]
+    ms += [TwoPartSplitting(t) for t in (MCLACHLAN2, BLANESMOAN4, OMELYAN4, BLANESMOAN6)]
     ms += [
         ClassicalRK("RK4", T.RK4),
         ScipyMethod("DOP853", "DOP853", 8, 12),

@@ -199,7 +199,32 @@ BLANESMOAN6 = TwoPartTable(
     "Blanes & Moan, JCAM 142 (2002), S6 (10 stages)",
 )
 
-TWO_PART = {t.name: t for t in (BLANESMOAN4, BLANESMOAN6)}
+#: McLachlan (1995), the two-stage second-order splitting with the smallest leading error:
+#: e^{b hA} e^{h/2 B} e^{(1−2b) hA} e^{h/2 B} e^{b hA}, b = 0.1931833275037836 (the same value is
+#: Omelyan, Mryglod & Folk's (2002) "minimum-norm" velocity/position Verlet-like algorithm)
+_MCL2 = 0.1931833275037836
+MCLACHLAN2 = TwoPartTable(
+    "McLachlan2",
+    (_MCL2, 1 - 2 * _MCL2, _MCL2),
+    (0.5, 0.5),
+    2,
+    "McLachlan1995",
+    "McLachlan, SIAM J. Sci. Comput. 16 (1995) 151, two-stage order 2 (b = 0.1931833275037836)",
+)
+
+#: Omelyan, Mryglod & Folk (2002) PEFRL, the position-extended Forest–Ruth-like order-4 splitting
+#: with 4 B-flows: a = (ξ, χ, 1 − 2(χ + ξ), χ, ξ), b = (½ − λ, λ, λ, ½ − λ)
+_OMF_XI, _OMF_LAMBDA, _OMF_CHI = 0.1786178958448091, -0.2123418310626054, -0.06626458266981849
+OMELYAN4 = TwoPartTable(
+    "Omelyan4",
+    (_OMF_XI, _OMF_CHI, 1 - 2 * (_OMF_CHI + _OMF_XI), _OMF_CHI, _OMF_XI),
+    (0.5 - _OMF_LAMBDA, _OMF_LAMBDA, _OMF_LAMBDA, 0.5 - _OMF_LAMBDA),
+    4,
+    "OmelyanMryglodFolk2002",
+    "Omelyan, Mryglod & Folk, Comput. Phys. Commun. 146 (2002) 188, eq. (30)-(31) (PEFRL)",
+)
+
+TWO_PART = {t.name: t for t in (MCLACHLAN2, BLANESMOAN4, OMELYAN4, BLANESMOAN6)}
 
 class PlanStepper(Stepper):
     """Walks a plan of exact sub-flows: ``y ↦ φ_{c_n h, p_n} ∘ … ∘ φ_{c_1 h, p_1}(y)``."""

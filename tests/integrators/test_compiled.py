@@ -702,10 +702,10 @@ def test_every_fixed_step_method_is_compiled():
 
     # (method Exact evaluates the model's exact flow: nothing is stepped, so there is nothing to compile)
     fixed = sorted(n for n, m in itg.METHODS.items() if not m.adaptive and m.kind != "exact")
-    assert fixed == sorted(ALL_COMPILED + ["BlanesMoan4", "BlanesMoan6"])
+    assert fixed == sorted(ALL_COMPILED + ["McLachlan2", "BlanesMoan4", "Omelyan4", "BlanesMoan6"])
 
 
-@pytest.mark.parametrize("method", ALL_COMPILED + ["RKMK45", "BlanesMoan4", "BlanesMoan6"])
+@pytest.mark.parametrize("method", ALL_COMPILED + ["RKMK45", "McLachlan2", "BlanesMoan4", "Omelyan4", "BlanesMoan6"])
 def test_compiled_path_matches_the_numpy_path(method):
     """Self-gravity + pressure (Carlson integrals in the kernels), an ensemble of two, saves every 7
     steps: the same statuses, step counts and times; states to RUN_RTOL (fixed steps: the same

@@ -200,7 +200,28 @@ def test_two_part_sums_palindromes_and_order_conditions(table):
     res = oc.plan_residuals(table.sequence(), table.order + 2)
     assert max(res[n] for n in range(1, table.order + 1)) < TOL
     assert res[table.order + 2] > 1e-7
-    assert table.stages == {4: 6, 6: 10}[table.order]  # 6 and 10 B-flows (Blanes & Moan 2002)
+    # B-flows per step: McLachlan (1995) 2, Blanes & Moan (2002) S4 6 and S6 10, Omelyan et al. (2002) PEFRL 4
+    assert table.stages == {"McLachlan2": 2, "BlanesMoan4": 6, "Omelyan4": 4, "BlanesMoan6": 10}[table.name]
+
+
+def test_mclachlan2_minimises_the_leading_error():
+    """The degree-3 error of e^{b hA} e^{h/2 B} e^{(1−2b) hA} e^{h/2 B} e^{b hA} is
+    α [A,[A,B]] + β [B,[A,B]] with α = (6b² − 6b + 1)/12, β = (1 − 6b)/24 (so its words carry the
+    coefficients α, −2α, α, 2β, −β, −β, and the largest is 2 max(|α|, |β|)): the free-algebra
+    residuals of plan_residuals reproduce that at five values of b, and McLachlan's
+    b = 0.1931833275037836 minimises α² + β² (his criterion, SIAM J. Sci. Comput. 16 (1995)) to 1e-8
+    (the optimiser's tolerance on a flat minimum)."""
+    from scipy.optimize import minimize_scalar
+
+    def alpha_beta(b):
+        return (6 * b * b - 6 * b + 1) / 12, (1 - 6 * b) / 24
+
+    for b in (0.0, 0.1, sp.MCLACHLAN2.a[0], 0.3, 0.45):
+        t = sp.TwoPartTable("t", (b, 1 - 2 * b, b), (0.5, 0.5), 2, "McLachlan1995", "test")
+        al, be = alpha_beta(b)
+        assert oc.plan_residuals(t.sequence(), 3)[3] == pytest.approx(2 * max(abs(al), abs(be)), abs=1e-15)
+    best = minimize_scalar(lambda b: sum(x * x for x in alpha_beta(b)), bracket=(0.1, 0.2, 0.3), tol=1e-14).x
+    assert abs(best - sp.MCLACHLAN2.a[0]) < 1e-8
 
 
 def test_two_part_conditions_catch_a_misprinted_coefficient():

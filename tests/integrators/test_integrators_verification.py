@@ -105,7 +105,9 @@ WINDOWS = {
         "Yoshida6": (8, 4),
         "KahanLi6": (8, 4),
         "KahanLi8": (5, 3),
+        "McLachlan2": (8, 4),
         "BlanesMoan4": (4, 4),
+        "Omelyan4": (4, 4),
         "BlanesMoan6": (2, 4),
         "RK4": (16, 4),
         "DOP853": (4, 3),
@@ -114,12 +116,14 @@ WINDOWS = {
         "StormerVerletYoshida4": (8, 4),
         "StormerVerletYoshida6": (4, 4),
     },
-    "henon_heiles": {"LieTrotter": (16, 4), "Strang": (16, 4), "BlanesMoan4": (8, 4), "BlanesMoan6": (4, 4)},
+    "henon_heiles": {"LieTrotter": (16, 4), "Strang": (16, 4), "McLachlan2": (16, 4), "BlanesMoan4": (8, 4),
+                     "Omelyan4": (8, 4), "BlanesMoan6": (4, 4)},
 }
 
 #: the methods that must refuse a problem (ValueError at set-up) instead of converging
 REFUSED = {
-    "rigid_body": {"BlanesMoan4", "BlanesMoan6", "StormerVerlet", "StormerVerletYoshida4", "StormerVerletYoshida6"},
+    "rigid_body": {"McLachlan2", "BlanesMoan4", "Omelyan4", "BlanesMoan6", "StormerVerlet", "StormerVerletYoshida4",
+                   "StormerVerletYoshida6"},
 }
 
 
