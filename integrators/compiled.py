@@ -775,7 +775,7 @@ def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, sav
     elif plan is _UNSET:
         plan = plan_key(walk, mi, mf)
     ex = executor(kern, walk, parallel, plan)
-    out = np.empty((n_out, nb, n))
+    out = R.output_array((n_out, nb, n))
     ints = np.empty((2, nb), dtype=np.int64)
     fail, code = ints[0], ints[1]
     last = np.empty((nb, n))

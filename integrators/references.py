@@ -82,17 +82,14 @@ REFERENCES: dict[str, str] = {
         "R. I. McLachlan, On the numerical integration of ordinary differential equations by "
         "symmetric composition methods, SIAM J. Sci. Comput. 16 (1995) 151-168 (the 5-stage "
         "order-4 symmetric composition, gamma_1 = 0.28, gamma_2 = 0.62546642846767004501; "
-        "reproduced in Hairer-Lubich-Wanner, Geometric Numerical Integration, Sect. V.3.2)."
+        "reproduced in Hairer-Lubich-Wanner, Geometric Numerical Integration, Sect. V.3.2; and the "
+        "two-stage second-order splitting of smallest error, b = 0.1932, also derived by "
+        "Omelyan-Mryglod-Folk 2002)."
     ),
     "KahanLi1997": (
         "W. Kahan, R.-C. Li, Composition constants for raising the orders of unconventional schemes "
         "for ordinary differential equations, Math. Comp. 66 (1997) 1089-1099 (s9odr6a and "
         "s17odr8a; 26-digit values as reproduced in Hairer-Lubich-Wanner, GNI, Sect. V.3.2)."
-    ),
-    "McLachlan1995": (
-        "R. I. McLachlan, On the numerical integration of ordinary differential equations by "
-        "symmetric composition methods, SIAM J. Sci. Comput. 16 (1995) 151-168 (the two-stage "
-        "second-order splitting of smallest error, b = 0.1932)."
     ),
     "OmelyanMryglodFolk2002": (
         "I. P. Omelyan, I. M. Mryglod, R. Folk, Optimized Forest-Ruth- and Suzuki-like algorithms for "

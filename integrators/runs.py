@@ -4,11 +4,53 @@ statuses, the starting step of the adaptive methods, and the model's own step gu
 
 from __future__ import annotations
 
+import ctypes
 import math
+import mmap
+import weakref
 
 import numpy as np
 
 from .solution import Solution, Status
+
+
+#: outputs from this size on are allocated pre-faulted (see output_array)
+PREFAULT_BYTES = 8 << 20
+
+
+def output_array(shape):
+    """An uninitialised float64 array for a run's saved states.  From ``PREFAULT_BYTES`` on, on
+    Linux, its pages are mapped by the kernel in one call (anonymous ``mmap`` with
+    ``MAP_POPULATE``) instead of one page fault per 4 KiB page as the executor first writes each of
+    them: on this project's machine that was 110 ms per 10⁶ saved 12-float states, most of the
+    cost of saving every step (validation/benchmarks/run.py, "saving every step / saving none");
+    pre-faulted, 30 ms.  The array owns its mapping (freed with the array), and the mapping is
+    reported to tracemalloc in numpy's domain as numpy's own allocations are, so that memory
+    measurements (the driver's tests, the benchmark's peak-memory row) still see it."""
+    n = 1
+    for s in shape:
+        n *= int(s)
+    nbytes = 8 * n
+    populate = getattr(mmap, "MAP_POPULATE", None)
+    if nbytes < PREFAULT_BYTES or populate is None:
+        return np.empty(shape)
+    try:
+        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | populate)
+    except (OSError, ValueError):  # pragma: no cover - no such mapping here: the plain allocation
+        return np.empty(shape)
+    arr = np.frombuffer(buf, dtype=np.float64, count=n)
+    addr = arr.ctypes.data
+    if _TRACK(_NUMPY_DOMAIN, addr, nbytes) == 0:
+        weakref.finalize(buf, _UNTRACK, _NUMPY_DOMAIN, addr)
+    return arr.reshape(shape)
+
+
+#: tracemalloc's domain for numpy's data allocations (numpy/_core/src/multiarray/alloc.c)
+_NUMPY_DOMAIN = 389047
+_TRACK = ctypes.pythonapi.PyTraceMalloc_Track
+_TRACK.argtypes, _TRACK.restype = [ctypes.c_uint, ctypes.c_size_t, ctypes.c_size_t], ctypes.c_int
+_UNTRACK = ctypes.pythonapi.PyTraceMalloc_Untrack
+_UNTRACK.argtypes, _UNTRACK.restype = [ctypes.c_uint, ctypes.c_size_t], ctypes.c_int
 
 
 def step_guard(model, fixed_step):

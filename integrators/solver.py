@@ -19,8 +19,8 @@ from .classical import ClassicalRK, ScipyMethod
 from .exact import ExactMethod, run_exact
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
-from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, problem_energy_watch, initial_step, short_last_step,
-                   status_of, step_guard)
+from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, initial_step, output_array, problem_energy_watch,
+                   short_last_step, status_of, step_guard)
 from .solution import Status
 from .splitting import (
     BLANESMOAN4,
@@ -608,7 +608,7 @@ def _run_fixed_loop(problem):
     y = stepper.initial(problem["y0"])
     watch = problem_energy_watch(problem, stepper, problem["y0"])
     total = grid.total
-    Y = np.empty((problem["n_out"],) + np.shape(y))
+    Y = output_array((problem["n_out"],) + np.shape(y))
     i = 0
     if grid.save0:
         Y[0] = y

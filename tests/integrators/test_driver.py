@@ -305,3 +305,28 @@ def test_no_shortened_step_note_when_h_divides_the_span():
     assert sol.success and "shortened" not in sol.message
     sol = itg.solve(body, y0, t_end=1.234, h=0.01, method="Strang")
     assert "the last step shortened to 0.004" in sol.message
+
+
+def test_large_outputs_are_prefaulted_mappings_that_memory_measurements_see():
+    """An output of ≥ PREFAULT_BYTES is an anonymous pre-populated mapping (runs.output_array):
+    writable, of the asked shape, counted by tracemalloc while alive (numpy's domain) and
+    released with the array; a smaller one is a plain numpy array."""
+    import gc
+    import tracemalloc
+
+    from integrators import runs
+
+    small = runs.output_array((10, 12))
+    assert small.shape == (10, 12) and small.base is None
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        big = runs.output_array((200_000, 1, 12))  # 19.2 MB
+        big[:] = 1.0
+        assert big.shape == (200_000, 1, 12) and big.flags.writeable and float(big.sum()) == 2.4e6
+        assert tracemalloc.get_traced_memory()[0] - before >= big.nbytes
+        del big
+        gc.collect()
+        assert tracemalloc.get_traced_memory()[0] - before < 1e6
+    finally:
+        tracemalloc.stop()
