@@ -168,3 +168,88 @@ def max_invariant_errors(model, states, y0=None) -> dict:
     states = np.asarray(states, dtype=float)
     inv0 = model.invariants(states[0] if y0 is None else np.asarray(y0, dtype=float))
     return {k: float(np.max(v)) for k, v in invariant_errors(model, states, inv0).items()}
+
+
+# -- growth laws of long-time errors (issue 12) ----------------------------------------------------
+#: the growth laws :func:`fit_growth_law` chooses from: name -> power p of err ≈ c·t^p
+#: (bounded: a symplectic method's energy error; √t: Brouwer's round-off random walk; t: a drift)
+GROWTH_LAWS = {"bounded": 0.0, "sqrt": 0.5, "linear": 1.0}
+
+
+def error_envelope(t, err):
+    """(t, running maximum of err) over the samples with t > 0 and finite err > 0, sorted by t."""
+    t, err = np.asarray(t, dtype=float), np.asarray(err, dtype=float)
+    ok = (t > 0) & np.isfinite(err) & (err > 0)
+    o = np.argsort(t[ok], kind="stable")
+    return t[ok][o], np.maximum.accumulate(err[ok][o])
+
+
+def fit_growth_law(t, err, laws=None, decades: float = FIT_DECADES, min_points: int = 3) -> dict:
+    """The growth law of an error history: which of ``laws`` (default :data:`GROWTH_LAWS`,
+    err ≈ c·t^p with p fixed) fits its envelope best.
+
+    The envelope (running maximum: :func:`error_envelope`) over the last ``decades`` of t is
+    fitted in log10: for each law, log10 c = mean(log10 env − p log10 t), and the residual is the
+    mean squared log10 residual.  **Rule: the law with the least mean squared log10 residual wins**
+    (no penalty: every law has one free parameter).  Fitting the envelope, not the samples, keeps
+    the phase of an oscillating error out of the fit (as :func:`drift_fit`); the samples should be
+    logarithmically spaced so every decade weighs the same.
+
+    Returns dict(law, power, log10_c, residual (of the chosen law), residuals (every law),
+    t_from, t_to, points, last (the envelope at t_to)); law = None with fewer than ``min_points``
+    usable samples (and law = "exact" when every error is exactly 0: an invariant kept bit-exactly).
+    """
+    laws = dict(GROWTH_LAWS if laws is None else laws)
+    t_all = np.asarray(t, dtype=float)
+    e_all = np.asarray(err, dtype=float)
+    nan = float("nan")
+    out = {"law": None, "power": nan, "log10_c": nan, "residual": nan, "residuals": {}, "t_from": nan,
+           "t_to": nan, "points": 0, "last": nan}
+    tt, env = error_envelope(t_all, e_all)
+    fin = np.isfinite(e_all) & (t_all > 0)
+    if len(tt) == 0 and fin.sum() >= min_points and np.all(e_all[fin] == 0):
+        return dict(out, law="exact", power=0.0, last=0.0, points=int(fin.sum()), t_to=float(t_all[fin].max()))
+    if len(tt) < min_points:
+        return dict(out, points=int(len(tt)))
+    t_to = float(tt.max())
+    sel = tt >= t_to / 10**decades
+    if sel.sum() < min_points:
+        sel = np.ones_like(tt, dtype=bool)
+    lt, le = np.log10(tt[sel]), np.log10(env[sel])
+    res = {}
+    icpt = {}
+    for name, p in laws.items():
+        icpt[name] = float(np.mean(le - p * lt))
+        res[name] = float(np.mean((le - p * lt - icpt[name]) ** 2))
+    best = min(res, key=lambda k: (res[k], laws[k]))  # an exact tie goes to the slower growth
+    return {"law": best, "power": float(laws[best]), "log10_c": icpt[best], "residual": res[best], "residuals": res,
+            "t_from": float(tt[sel].min()), "t_to": t_to, "points": int(sel.sum()), "last": float(env[-1])}
+
+
+def extrapolate_error(fit: dict, horizon: float) -> float:
+    """The error at ``horizon`` by the fitted law: c·horizon^p, and never less than the envelope
+    at the end of the run (the error so far is a lower bound of the largest error up to any later
+    time).  nan without a law; 0 for law "exact"."""
+    law = fit.get("law")
+    if law is None:
+        return float("nan")
+    if law == "exact":
+        return 0.0
+    if not (np.isfinite(horizon) and horizon > 0):
+        raise ValueError(f"horizon must be a positive time; got {horizon!r}")
+    return float(max(10.0 ** (fit["log10_c"] + fit["power"] * np.log10(horizon)), fit["last"]))
+
+
+def pareto_front(cost, err) -> np.ndarray:
+    """Indices of the points (cost, err) on the Pareto frontier (no other point is at most as
+    costly *and* at most as wrong, with one of the two strictly less), sorted by cost.  Points
+    with a non-finite or non-positive cost, or a non-finite error, are never on it."""
+    cost, err = np.asarray(cost, dtype=float), np.asarray(err, dtype=float)
+    ok = np.flatnonzero(np.isfinite(cost) & (cost > 0) & np.isfinite(err))
+    order = ok[np.lexsort((err[ok], cost[ok]))]
+    front, best = [], np.inf
+    for i in order:
+        if err[i] < best:
+            front.append(int(i))
+            best = err[i]
+    return np.asarray(front, dtype=int)

@@ -657,3 +657,47 @@ def search_near_degenerate(seed=2024, n_trials=64, T=30.0, scale=0.1, rtol=1e-11
         out.append((float(r.fun), float(r.x), trial, d))
     out.sort(key=lambda r: r[0])
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the long-time work–precision problem (issue 12)
+
+
+def _harmonic_polytrope_problem(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
+    """(model, y0) of the harmonic + polytrope ellipsoid of ``validation.benchmarks.run.riemann_polytrope_system``
+    (the benchmark's problem, rebuilt here so the catalogue does not import the benchmarks; a test
+    checks that both give the same model and state): V = (k/2) Σ a² + κ (a1a2a3)^(1−γ) with κ from
+    k a3² = (γ−1) U, so that L, C along axis 3 with ∂H/∂a = 0 is a rotating triaxial equilibrium,
+    then a, ω, λ, ȧ perturbed by a few per cent (all gaps |a_i − a_j| stay > 0.2)."""
+    a = np.asarray(a, dtype=float)
+    kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)
+    model = lg.RiemannEllipsoid(potential=P.Harmonic(k) + P.Polytrope(kappa, gamma))
+    F = model.dV(a)
+    s, d = a[0] + a[1], a[0] - a[1]
+    Pl = np.sqrt(model.m * s**3 * (F[0] + F[1]))
+    Mn = np.sqrt(model.m * d**3 * (F[0] - F[1]))
+    eq = model.pack(R=np.eye(3), S=np.eye(3), a=a, p=np.zeros(3), L=[0, 0, (Pl + Mn) / 2], C=[0, 0, (Pl - Mn) / 2])
+    y0 = model.state(a=a + [0.03, -0.02, 0.01], omega=model.omega(eq) + [0.02, -0.01, 0.03],
+                     lam=model.lam(eq) + [-0.01, 0.02, 0.01], adot=(0.01, 0.02, -0.01))
+    return model, y0
+
+
+_add(
+    Case(
+        "riemann_harmonic_polytrope",
+        lambda: _harmonic_polytrope_problem()[0],
+        lambda model: _harmonic_polytrope_problem()[1],
+        t_end=100.0,
+        description="Riemann ellipsoid in the harmonic trap k = 1 plus a polytropic pressure "
+        "κ (a1a2a3)^(−2/3) (γ = 5/3, κ from k a3² = (γ−1) U at a = (1.4, 1, 0.6)): a rotating triaxial "
+        "equilibrium perturbed by a few per cent (the problem of validation.benchmarks.run."
+        "riemann_polytrope_system and of issue 12's long-time work–precision experiment); axis gaps stay > 0.2",
+        params={"potential": "Harmonic(k=1) + Polytrope(kappa, gamma=5/3), kappa = k a3^2 (a1a2a3)^(2/3) / (2/3)",
+                "mass": 1.0, "radius": 1.0, "equilibrium_a": (1.4, 1.0, 0.6),
+                "da": (0.03, -0.02, 0.01), "domega": (0.02, -0.01, 0.03), "dlam": (-0.01, 0.02, 0.01),
+                "adot": (0.01, 0.02, -0.01)},
+        kind="riemann",
+        tags=("riemann", "harmonic", "polytrope", "longtime"),
+        n_samples=401,
+    )
+)
