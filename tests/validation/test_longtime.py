@@ -86,3 +86,236 @@ def test_harmonic_polytrope_case_is_the_benchmark_problem():
     assert np.array_equal(case.initial_state(), y0)
     a = case.make_model().axes(y0)
     assert min(abs(a[0] - a[1]), abs(a[1] - a[2]), abs(a[0] - a[2])) > 0.2
+
+
+# -- the study kind on the fake backends ---------------------------------------------------------
+import json  # noqa: E402
+import time  # noqa: E402
+
+from scipy.integrate import solve_ivp  # noqa: E402
+from test_study_fakes import FakeBackend  # noqa: E402
+
+from validation.study import ConfigError, parse_config, run_study  # noqa: E402
+from validation.study import longtime  # noqa: E402
+
+
+class FakeHeyoka:
+    """A stand-in for a built heyoka integrator: scipy DOP853 at rtol = atol = tol on the flattened
+    ODE; its 'heyoka state' is the model state."""
+
+    def __init__(self, model, tol):
+        self.model, self.tol = model, tol
+
+    def state0(self, y0):
+        return np.asarray(y0, dtype=float)
+
+    def advance(self, state, t0, times):
+        times = np.asarray(times, dtype=float)
+        s = solve_ivp(self.model.flat_rhs, (t0, float(times[-1])), state, method="DOP853", t_eval=times,
+                      rtol=self.tol, atol=self.tol)
+        return s.y.T, int(s.t.size)
+
+    def model_states(self, Y):
+        return np.asarray(Y, dtype=float)
+
+
+class LongBackend(FakeBackend):
+    """FakeBackend plus a fake heyoka whose build (the 'compilation') sleeps ``build_delay`` s and
+    is logged to ``builds_file``."""
+
+    def __init__(self, build_delay=0.0, builds_file=None, **kw):
+        super().__init__(**kw)
+        self.build_delay, self.builds_file = build_delay, builds_file
+
+    def heyoka_build(self, case, tol):
+        if self.builds_file:
+            with open(self.builds_file, "a") as f:
+                f.write(f"{tol!r} {time.perf_counter()!r}\n")
+        time.sleep(self.build_delay)
+        return FakeHeyoka(case.model, tol)
+
+
+def _cfg(**over):
+    ex = {"kind": "longtime", "case": "rigid", "methods": ["FStrang", "FRK4", "heyoka"], "h": [0.1], "tol": [1e-8],
+          "t_end": 40.0, "chunk": 10.0, "t_min": 0.1, "samples_per_decade": 5, "ref_t_end": 10.0,
+          "min_batch": 0.005, "horizons": [1e4], "targets": [1e-3, 1e-8]}
+    ex.update(over)
+    return parse_config({"name": "lt", "timing_repeats": 2, "experiment": [ex]})
+
+
+def _records(path):
+    return [json.loads(line) for line in open(path) if line.strip()]
+
+
+def test_longtime_study_runs_chunks_and_reports(tmp_path):
+    """An uninterrupted run on the fakes: 4 chunks per run, each recorded once with its end state
+    and the maxima so far (non-decreasing); the report has the section, the target table and the
+    two figures.  FStrang keeps the Casimir |L|² to round-off (1e-14: 50 eps over 400 steps, as in
+    test_study_fakes) while FRK4 does not."""
+    res = run_study(_cfg(), tmp_path, workers=1, backend=LongBackend(), progress=False)
+    recs = [r for r in _records(tmp_path / "tasks.jsonl") if isinstance(r.get("spec"), dict) and "chunk" in r["spec"]]
+    keys = [r["key"] for r in recs]
+    assert len(keys) == len(set(keys)) == 3 * 4
+    for r in recs:
+        assert r["status"] == "success" and len(r["state"]) == 12
+    (an,) = res["analysis"]["longtime"]
+    rows = {r["method"]: r for r in an["rows"]}
+    assert all(r["complete"] and r["t_reached"] == 40.0 and r["cost"] > 0 for r in rows.values())
+    assert rows["FStrang"]["metrics"]["casimir"]["max"] < 1e-14 < rows["FRK4"]["metrics"]["casimir"]["max"]
+    for m in rows:  # the maxima so far never decrease from chunk to chunk
+        chunks = sorted((r for r in recs if r["spec"]["run"]["method"] == m), key=lambda r: r["spec"]["chunk"])
+        for a, b in zip(chunks, chunks[1:]):
+            assert all(b["max"][k] >= a["max"][k] for k in a["max"])
+    assert rows["FStrang"]["metrics"]["global"]["key"] == "R+L"
+    text = (tmp_path / "report.md").read_text()
+    assert "## Long-time work–precision: rigid:longtime" in text and "Cheapest to an energy-error target" in text
+    assert (tmp_path / "longtime_pareto_rigid_longtime.png").stat().st_size > 0
+    assert (tmp_path / "longtime_growth_rigid_longtime.png").stat().st_size > 0
+    assert "longtime" in json.loads((tmp_path / "summary.json").read_text())
+
+
+def _chunk_records(path):
+    return [r for r in _records(path) if isinstance(r.get("spec"), dict) and "chunk" in r["spec"]]
+
+
+def test_longtime_interrupted_study_resumes_without_redoing_chunks(tmp_path):
+    """chunk_limit = 2 stops every run after 2 of its 4 chunks (as a kill would, but at a known
+    place): Interrupted, the 2 chunks of each run are in tasks.jsonl.  The same study run again
+    continues each run from its last chunk: every chunk is recorded exactly once (a redone chunk
+    would append a second record), the first call's chunk records are untouched, and the end
+    states and error histories equal, bit for bit, those of an uninterrupted study (the chunks
+    are fixed by the spec, the fake methods are deterministic)."""
+    cfg = _cfg()
+    a, b = tmp_path / "a", tmp_path / "b"
+    with pytest.raises(longtime.Interrupted):
+        run_study(cfg, a, workers=1, backend=LongBackend(), progress=False, chunk_limit=2)
+    first = _chunk_records(a / "tasks.jsonl")
+    assert sorted(r["spec"]["chunk"] for r in first) == [0, 0, 0, 1, 1, 1]
+    run_study(cfg, a, workers=1, backend=LongBackend(), progress=False)
+    resumed = _chunk_records(a / "tasks.jsonl")
+    assert len(resumed) == len({r["key"] for r in resumed}) == 12
+    assert resumed[: len(first)] == first  # appended after, never rewritten
+    run_study(cfg, b, workers=1, backend=LongBackend(), progress=False)
+    whole = {r["key"]: r for r in _chunk_records(b / "tasks.jsonl")}
+    for r in resumed:
+        w = whole[r["key"]]
+        assert r["state"] == w["state"] and r["errors"] == w["errors"] and r["max"] == w["max"]
+
+
+def test_longtime_chunks_run_on_a_process_pool(tmp_path):
+    """With 2 worker processes the workers append their chunk records themselves (the study's
+    task store): all 4 chunks of each of the 2 runs are recorded once, and a second call reuses
+    them all (no run or timing task left to do: the records do not grow)."""
+    cfg = _cfg(methods=["FStrang", "FRK4"])
+    run_study(cfg, tmp_path, workers=2, backend=LongBackend(), progress=False)
+    recs = _chunk_records(tmp_path / "tasks.jsonl")
+    assert len(recs) == len({r["key"] for r in recs}) == 8
+    n = len(_records(tmp_path / "tasks.jsonl"))
+    run_study(cfg, tmp_path, workers=2, backend=LongBackend(), progress=False)
+    assert len(_records(tmp_path / "tasks.jsonl")) == n
+
+
+def test_heyoka_build_is_outside_the_timing(tmp_path):
+    """The fake heyoka's build sleeps 0.3 s (its 'LLVM compilation'); the timing task must build
+    each tolerance's integrator once, report that time apart (≥ 0.3 s), and time batches that do
+    not contain it: each heyoka batch lasts far less than 0.3 s (min_batch = 0.005 s, and a
+    batch grows only until it passes min_batch), and at least half of min_batch (the repeats of
+    a calibrated batch; half allows for timer noise); every cost is the fastest of ``repeats``
+    batches over the span."""
+    builds = tmp_path / "builds.txt"
+    be = LongBackend(build_delay=0.3, builds_file=str(builds))
+    payload = {"kind": "longtime-timing", "case": "rigid", "repeats": 3, "min_batch": 0.005, "max_steps": 10**6,
+               "runs": [{"method": "heyoka", "tol": 1e-6}, {"method": "FStrang", "h": 0.1},
+                        {"method": "heyoka", "tol": 1e-9}]}
+    rec = longtime.time_runs(payload, be)
+    lines = builds.read_text().split()
+    assert lines[::2] == ["1e-06", "1e-09"]  # one build per tolerance, in the order of the runs
+    assert [c["tol"] for c in rec["compile"]] == [1e-6, 1e-9]
+    assert all(c["seconds"] >= 0.3 for c in rec["compile"])
+    for c in rec["costs"]:
+        assert c["status"] == "success" and len(c["walls"]) == 3
+        assert max(c["walls"]) < 0.3 and min(c["walls"]) >= 0.005 * 0.5 and c["cost"] > 0
+        assert c["cost"] == pytest.approx(min(c["walls"]) / c["span"])
+
+
+def test_time_runs_interleaves_the_methods(tmp_path, monkeypatch):
+    """The repeats go round-robin over the methods (A B A B ...), not A A B B: the order of the
+    timed batches, recorded through the timer hook, alternates."""
+    order = []
+    real = longtime._timed
+
+    def spy(fn, span):
+        order.append(id(fn))
+        return real(fn, span)
+
+    monkeypatch.setattr(longtime, "_timed", spy)
+    payload = {"kind": "longtime-timing", "case": "rigid", "repeats": 3, "min_batch": 0.005, "max_steps": 10**6,
+               "runs": [{"method": "FStrang", "h": 0.1}, {"method": "FRK4", "h": 0.1}]}
+    longtime.time_runs(payload, LongBackend())
+    a, b = order[-6], order[-5]  # the last 6 batches are the 3 rounds
+    assert a != b and order[-6:] == [a, b, a, b, a, b]
+
+
+def _row(method, value, cost, at):
+    setting = "tol" if method == "heyoka" else "h"
+    return {"method": method, "setting": setting, "value": value, "cost": cost,
+            "metrics": {"energy": {"at": {"1000000.0": at}}}}
+
+
+def test_target_table_picks_the_cheapest_and_the_ratio_to_the_next():
+    """Hand-made rows with known costs (s per unit time) and extrapolated energy errors at 1e6:
+    target 1e-3 is met by Strang h=0.1 (2e-6 s), Strang h=0.05 (4e-6), Yoshida4 (5e-6) and
+    heyoka 1e-6 (1.6e-5): cheapest Strang h=0.1, next other method Yoshida4 (ratio 2.5), heyoka
+    8× the cheapest.  Target 1e-8 only by heyoka 1e-12 (3e-5) and Yoshida4 h=0.05 (6e-5): heyoka
+    wins, ratio 2.  Target 1e-14: nobody."""
+    rows = [_row("Strang", 0.1, 2e-6, 1e-4), _row("Strang", 0.05, 4e-6, 2e-5), _row("Yoshida4", 0.1, 5e-6, 1e-6),
+            _row("Yoshida4", 0.05, 6e-5, 5e-9), _row("heyoka", 1e-6, 1.6e-5, 8e-4), _row("heyoka", 1e-12, 3e-5, 1e-9),
+            _row("RKMK4", 0.1, 1e-6, 0.5), _row("DOP853", 1e-8, float("nan"), 1e-10)]
+    t = longtime.cheapest_table(rows, 1e6, 1e-3)
+    assert (t["cheapest"]["method"], t["cheapest"]["value"]) == ("Strang", 0.1)
+    assert t["next"]["method"] == "Yoshida4" and t["ratio"] == pytest.approx(2.5)
+    assert t["heyoka"]["value"] == 1e-6 and t["heyoka_ratio"] == pytest.approx(8.0)
+    assert t["never"] == ["DOP853", "RKMK4"]  # no cost (its timing failed) counts as not meeting it
+    t = longtime.cheapest_table(rows, 1e6, 1e-8)
+    assert t["cheapest"]["method"] == "heyoka" and t["next"]["method"] == "Yoshida4"
+    assert t["ratio"] == pytest.approx(2.0) and t["heyoka_ratio"] == pytest.approx(0.5)
+    t = longtime.cheapest_table(rows, 1e6, 1e-14)
+    assert t["cheapest"] is None and np.isnan(t["ratio"])
+
+
+# -- bad config inputs ---------------------------------------------------------------------------
+@pytest.mark.fault("study config", "longtime: a key of another kind (ensemble) or of no kind",
+                   "ConfigError naming the key and the kind")
+def test_longtime_config_refuses_keys_of_other_kinds():
+    with pytest.raises(ConfigError, match=r"experiment\[0\]\.'ensemble' does not apply to kind = 'longtime'"):
+        _cfg(ensemble=2)
+    with pytest.raises(ConfigError, match=r"unknown key experiment\[0\]\.'horizon'"):
+        _cfg(horizon=[1e6])
+    with pytest.raises(ConfigError, match=r"experiment\[0\]\.'horizons' does not apply to kind = 'convergence'"):
+        parse_config({"name": "x", "experiment": [{"kind": "convergence", "case": "rigid", "methods": ["FRK4"],
+                                                    "h": [0.1], "horizons": [1e6]}]})
+
+
+@pytest.mark.fault("study config", "longtime: horizons <= 0", "ConfigError naming experiment[0].'horizons'")
+@pytest.mark.parametrize("bad", [[0.0], [1e6, -1.0], []])
+def test_longtime_config_refuses_bad_horizons(bad):
+    with pytest.raises(ConfigError, match=r"key experiment\[0\]\.'horizons' must be a non-empty list of positive"):
+        _cfg(horizons=bad)
+
+
+@pytest.mark.fault("study config", "longtime: energy targets outside (0, 1)",
+                   "ConfigError naming experiment[0].'targets'")
+@pytest.mark.parametrize("bad", [[0.0], [1e-3, 1.0], [2.0]])
+def test_longtime_config_refuses_bad_targets(bad):
+    with pytest.raises(ConfigError, match=r"key experiment\[0\]\.'targets' must be a non-empty list of numbers in"):
+        _cfg(targets=bad)
+
+
+@pytest.mark.fault("study config", "longtime: a step longer than a chunk, a ref_t_end beyond the reference",
+                   "ConfigError naming the key, before anything runs")
+def test_longtime_plan_refuses_bad_chunks_and_reference_spans(tmp_path):
+    with pytest.raises(ConfigError, match=r"experiment\[0\]\.h: h = 0.1 is longer than a chunk"):
+        run_study(_cfg(chunk=0.05), tmp_path, workers=1, backend=LongBackend(), progress=False)
+    with pytest.raises(ConfigError, match=r"experiment\[0\]\.ref_t_end: the reference of 'rigid' covers t <= 10"):
+        run_study(_cfg(ref_t_end=20.0), tmp_path, workers=1, backend=LongBackend(), progress=False)
+    assert not (tmp_path / "tasks.jsonl").exists()

@@ -25,8 +25,19 @@ Top level::
     n_samples = 20                 # int >= 3: sample times per task
     t_min = 0.01                   # float > 0, long only: first sample time (default t_end/1e4)
     ensemble = 1                   # int >= 1, long only: RMS over this many perturbed initial states
-    error = "auto"                 # convergence only: key of reference.score used as the global
-                                   # error ("auto": "xi" if present, else the max of R, L, axes)
+    error = "auto"                 # convergence and longtime: key of reference.score used as the
+                                   # global error ("auto": "xi" if present, else the max of R, L, axes)
+
+Long-time work–precision (``kind = "longtime"``, validation.study.longtime) takes ``case``,
+``methods``, ``h``, ``tol``, ``per_method``, ``name``, ``t_end``, ``t_min``, ``error`` and::
+
+    chunk = 1000.0                 # float > 0: time units per chunk (the resume granularity; default t_end/10)
+    samples_per_decade = 10        # int > 0: log-spaced error samples per decade of t
+    ref_t_end = 100.0              # float > 0: span of the global-error run against the reference
+                                   # (default: the reference's span, at most t_end)
+    horizons = [1e6, 1e8]          # positive floats: horizons the errors are extrapolated to
+    targets = [1e-3, 1e-6, 1e-10]  # floats in (0, 1): energy-error targets at the horizons
+    min_batch = 0.2                # float > 0: seconds a timed batch must last (above the timer noise)
 
 Unknown keys and wrong types are refused with the key named (``experiment[1].h``); so is a
 method, step size or tolerance listed twice in one experiment (it would be counted twice).
@@ -105,7 +116,7 @@ TOP_SCHEMA = {
     "experiment": (None, _REQUIRED),
 }
 EXPERIMENT_SCHEMA = {
-    "kind": (_choice("convergence", "long"), _REQUIRED),
+    "kind": (_choice("convergence", "long", "longtime"), _REQUIRED),
     "case": (_str, _REQUIRED),
     "methods": (_strs, _REQUIRED),
     "h": (_pos_floats, None),
@@ -117,9 +128,23 @@ EXPERIMENT_SCHEMA = {
     "ensemble": (_pos_int, 1),
     "error": (_str, "auto"),
     "per_method": (None, None),
+    "chunk": (_pos_float, None),
+    "samples_per_decade": (_pos_int, 10),
+    "ref_t_end": (_pos_float, None),
+    "horizons": (_pos_floats, [1e6, 1e8]),
+    "targets": (_unit_floats, [1e-3, 1e-6, 1e-10]),
+    "min_batch": (_pos_float, 0.2),
 }
 LONG_ONLY = ("t_min", "ensemble")
 CONVERGENCE_ONLY = ("error",)
+#: keys of the long-time work–precision kind only (validation.study.longtime)
+LONGTIME_ONLY = ("chunk", "samples_per_decade", "ref_t_end", "horizons", "targets", "min_batch")
+#: the keys each kind takes (beyond these, a key of another kind is refused, naming it)
+KIND_KEYS = {
+    "convergence": set(EXPERIMENT_SCHEMA) - set(LONG_ONLY) - set(LONGTIME_ONLY),
+    "long": set(EXPERIMENT_SCHEMA) - set(CONVERGENCE_ONLY) - set(LONGTIME_ONLY),
+    "longtime": set(EXPERIMENT_SCHEMA) - {"ensemble", "n_samples"},
+}
 
 
 def _check_table(table, schema, where, source):
@@ -156,10 +181,11 @@ def parse_config(data: dict, source="<config>") -> dict:
     for i, e in enumerate(exps):
         where = f"experiment[{i}]."
         ex = _check_table(e, EXPERIMENT_SCHEMA, where, source)
-        wrong = LONG_ONLY if ex["kind"] == "convergence" else CONVERGENCE_ONLY
-        for key in wrong:
-            if key in e:
-                raise ConfigError(f"{source}: key {where}{key!r} does not apply to kind = {ex['kind']!r}")
+        for key in e:
+            if key not in KIND_KEYS[ex["kind"]]:
+                valid = ", ".join(k for k in EXPERIMENT_SCHEMA if k in KIND_KEYS[ex["kind"]])
+                raise ConfigError(f"{source}: key {where}{key!r} does not apply to kind = {ex['kind']!r} "
+                                  f"(its keys: {valid})")
         if ex["name"] is None:
             ex["name"] = f"{ex['case']}:{ex['kind']}"
         # a repeated method or setting would be run once but counted twice (in the fits and tables)
@@ -185,8 +211,14 @@ def parse_config(data: dict, source="<config>") -> dict:
             ex["h"] = [float(x) for x in ex["h"]]
         if ex["tol"]:
             ex["tol"] = [float(x) for x in ex["tol"]]
-        for key in ("t_end", "t_min"):
-            if ex[key] is not None:
+        if ex["kind"] == "longtime":
+            for key in ("horizons", "targets"):
+                ex[key] = [float(x) for x in ex[key]]
+        else:  # the other kinds keep the parsed form (and config hash) they had before the longtime kind
+            for key in LONGTIME_ONLY:
+                del ex[key]
+        for key in ("t_end", "t_min", "chunk", "ref_t_end", "min_batch"):
+            if ex.get(key) is not None:
                 ex[key] = float(ex[key])
         cfg["experiment"].append(ex)
     names = [e["name"] for e in cfg["experiment"]]

@@ -13,9 +13,10 @@ import time
 
 import numpy as np
 
-from .. import _io, plots
+from .. import _io, plots, plots_longtime
 from ..analysis import MIN_LOCAL_SLOPE, ORDER_TOL, PLATEAU_FLOOR, SATURATION, drift_fit, fit_order
 from ..plots import fmt
+from . import longtime
 from .config import config_hash
 
 
@@ -25,13 +26,19 @@ def _casimir_max(rec):
     return max(vals) if vals else float("nan")
 
 
-def analyse(records: list, exps: list, cfg: dict) -> dict:
-    """Fitted orders, error maxima, fastest-to-target and long-run slopes (the report's numbers)."""
+def analyse(records: list, exps: list, cfg: dict, longtime_results=None) -> dict:
+    """Fitted orders, error maxima, fastest-to-target and long-run slopes (the report's numbers);
+    ``longtime_results`` (validation.study.longtime.run_experiments) adds "longtime": one
+    :func:`validation.study.longtime.analyse` per longtime experiment."""
     by_exp = {e["name"]: [] for e in exps}
     for r in records:
         by_exp.setdefault(r["experiment"], []).append(r)
-    out = {"convergence": [], "long": [], "fastest": [], "summary": {}}
+    out = {"convergence": [], "long": [], "fastest": [], "summary": {}, "longtime": []}
     for ex in exps:
+        if ex["kind"] == "longtime":
+            if longtime_results and ex["name"] in longtime_results:
+                out["longtime"].append(longtime.analyse(ex, longtime_results[ex["name"]]))
+            continue
         recs = by_exp.get(ex["name"], [])
         for m in ex["methods"]:
             rs = [r for r in recs if r["spec"]["method"] == m]
@@ -201,13 +208,18 @@ def write_outputs(out_dir, cfg, exps, records, analysis, total_wall, where, conf
     _write_csv(out_dir / "tasks.csv", task_rows)
     _write_csv(out_dir / "results.csv", sample_rows)
     _write_h5(out_dir / "results.h5", {"tasks": task_rows, "samples": sample_rows})
-    figures = plots.study_plots(analysis, exps, out_dir)
+    figures = plots.study_plots(analysis, [e for e in exps if e["kind"] != "longtime"], out_dir)
+    lt = analysis.get("longtime", [])
+    if lt:
+        figures += plots_longtime.longtime_plots(lt, longtime.METRICS, out_dir)
+        _write_csv(out_dir / "longtime.csv", longtime_rows(lt))
     summary = {"study": cfg["name"], "config_hash": config_hash(cfg), "tasks": len(records),
                "failed": sum(r["status"] != "success" for r in records), "wall_time": total_wall,
                "cases": analysis["summary"], "fastest": analysis["fastest"],
                "long": [{k: v for k, v in row.items() if k != "series"} | {"fits": [
                    {"setting": s["setting"], "energy": s["energy_fit"], "casimir": s["casimir_fit"]}
-                   for s in row["series"]]} for row in analysis["long"]]}
+                   for s in row["series"]]} for row in analysis["long"]],
+               "longtime": [_longtime_summary(an) for an in lt]}
     _io.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2, allow_nan=False),
                    what="study summary")
     write_report(out_dir / "report.md", cfg, exps, records, analysis, figures, total_wall, where, config_path)
@@ -313,6 +325,9 @@ def write_report(path, cfg, exps, records, analysis, figures, total_wall, where,
                      f"{', '.join(row['never']) or '—'} |")
         L.append("")
 
+    for an in analysis.get("longtime", []):
+        L += longtime_section(an, figs, cmd)
+
     fails = [r for r in records if r["status"] != "success"]
     L += ["## Failed tasks", ""]
     if fails:
@@ -337,6 +352,106 @@ def write_report(path, cfg, exps, records, analysis, figures, total_wall, where,
 
 def _last(v):
     return v[-1] if len(v) else float("nan")
+
+
+# -- the long-time work–precision experiment -----------------------------------------------------
+def _us(x):
+    """A cost in s per unit time as µs per unit time."""
+    return "—" if x is None or not np.isfinite(x) else f"{1e6 * x:.3g}"
+
+
+def _run_label(r):
+    return f"{r['method']} ({r['setting']} = {r['value']:g})"
+
+
+def longtime_rows(analyses):
+    """One row per longtime run: cost, and per metric the largest error, the fitted law and the
+    extrapolations (longtime.csv)."""
+    out = []
+    for an in analyses:
+        for r in an["rows"]:
+            row = {"experiment": an["experiment"], "case": an["case"], "method": r["method"], "setting": r["setting"],
+                   "value": r["value"], "status": r["status"], "t_reached": r["t_reached"],
+                   "cost_s_per_time": r["cost"], "cpu_cost_s_per_time": r["cpu_cost"],
+                   "cost_spread": r["cost_spread"], "steps_per_time": r["steps_per_time"]}
+            for key in longtime.METRICS:
+                m = r["metrics"].get(key, {})
+                row[f"{key}_max"] = m.get("max", float("nan"))
+                row[f"{key}_law"] = (m.get("fit") or {}).get("law") or ""
+                for H in an["horizons"]:
+                    row[f"{key}_at_{H:g}"] = m.get("at", {}).get(str(H), float("nan"))
+            out.append(row)
+    return out
+
+
+def _longtime_summary(an):
+    rows = []
+    for r in an["rows"]:
+        rows.append({k: v for k, v in r.items() if k != "metrics"} | {"metrics": {
+            k: {kk: vv for kk, vv in m.items() if kk not in ("t", "err")} for k, m in r["metrics"].items()}})
+    return {k: v for k, v in an.items() if k != "rows"} | {"rows": rows}
+
+
+def _verdict(t):
+    """One sentence on who wins a target row, stating heyoka's place honestly."""
+    best, hey, other = t["cheapest"], t["heyoka"], t["best_other"]
+    if best is None:
+        return "no run meets it"
+    if best["method"] == longtime.HEYOKA:
+        return (f"heyoka wins ({_run_label(best)}): {fmt(1 / t['heyoka_ratio'])}× cheaper than {_run_label(other)}"
+                if other else "heyoka wins: no other method meets it")
+    if hey is None:
+        return f"{best['method']} wins; no heyoka tolerance meets it"
+    return (f"{best['method']} wins: heyoka's cheapest ({hey['setting']} = {hey['value']:g}) costs "
+            f"{fmt(t['heyoka_ratio'])}×")
+
+
+def longtime_section(an, figs, cmd):
+    """The report section of one longtime experiment."""
+    H = an["horizons"]
+    L = [f"## Long-time work–precision: {an['experiment']}", "",
+         f"Case `{an['case']}`, every run from t = 0 to t_end = {an['t_end']:g} in chunks (resumable); the global "
+         f"error against the reference over t ≤ {an['ref_t_end']:g}. Cost = wall time per unit of simulated time of "
+         f"the fastest of {an.get('repeats')} interleaved (round-robin) batches of ≥ {an.get('min_batch')} s each, "
+         "all measured in one timing task (one process, serially), from the initial state; heyoka's integrator is "
+         "built before the timing (its build time below). The error of each metric is extrapolated to the horizons "
+         "from its fitted growth law: bounded (≈ const), √t or t fitted to the running maximum over the last three "
+         "decades of t (log-spaced samples); the law with the least mean squared log10 residual is chosen, and the "
+         "extrapolation is never below the error already seen. A run that did not reach t_end is not extrapolated.", ""]
+    for f in figs.get((an["experiment"], "longtime_pareto"), []) + figs.get((an["experiment"], "longtime_growth"), []):
+        L += [f"### {f['title']}", ""] + _figure_block(f, cmd)
+    L += ["| method | setting | cost (µs / unit t) | batch spread | steps / unit t | energy max | law | "
+          + " | ".join(f"energy at {h:g}" for h in H) + " | Casimir max | L_lab drift | K drift | global error (key) |",
+          "|---|---|---|---|---|---|---|" + "---|" * len(H) + "---|---|---|---|"]
+    for r in an["rows"]:
+        m = r["metrics"]
+        e = m.get("energy", {})
+        g = m.get("global", {})
+        status = "" if r["complete"] else f" — stopped at t = {r['t_reached']:g}: {r['status']} {r['message']}"
+        L.append(f"| {r['method']}{status} | {r['setting']} = {r['value']:g} | {_us(r['cost'])} | "
+                 f"{fmt(r['cost_spread'])} | {fmt(r['steps_per_time'])} | {fmt(e.get('max'))} | "
+                 f"{(e.get('fit') or {}).get('law') or '—'} | "
+                 + " | ".join(fmt(e.get("at", {}).get(str(h))) for h in H)
+                 + f" | {fmt(m.get('casimir', {}).get('max'))} | {fmt(m.get('L_lab', {}).get('max'))} | "
+                 f"{fmt(m.get('kelvin', {}).get('max'))} | {fmt(g.get('max'))} ({g.get('key', '') or '—'}) |")
+    L.append("")
+    if an["compile"]:
+        L += ["heyoka integrator build (LLVM compilation), not in any cost: "
+              + ", ".join(f"tol {c['tol']:g}: {c['seconds']:.2f} s" for c in an["compile"]) + ".", ""]
+    L += [f"### Cheapest to an energy-error target at the horizon ({an['experiment']})", "",
+          "For each horizon H and target ε: the cheapest run whose extrapolated energy error at H is ≤ ε, the next "
+          "cheapest other method (ratio = its cost / the cheapest's), and heyoka's place.", "",
+          "| H | energy error ≤ | cheapest | cost (µs / unit t) | next cheapest | ratio | verdict | never |",
+          "|---|---|---|---|---|---|---|---|"]
+    for t in an["tables"]:
+        b, n = t["cheapest"], t["next"]
+        L.append(f"| {t['horizon']:g} | {t['target']:g} | {_run_label(b) if b else '—'} | "
+                 f"{_us(b['cost']) if b else '—'} | {_run_label(n) if n else '—'} | {fmt(t['ratio'])} | "
+                 f"{_verdict(t)} | {', '.join(t['never']) or '—'} |")
+    L.append("")
+    if an["failures"]:
+        L += ["Runs that raised (they run again on resume): " + "; ".join(an["failures"]), ""]
+    return L
 
 
 def _fmt_slope(x):

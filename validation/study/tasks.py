@@ -19,6 +19,7 @@ import numpy as np
 from .. import _io, engine
 from ..analysis import invariant_errors
 from ..stability import Backend, case_model, case_state0, perturb, status_name
+from . import longtime
 from .config import DEFAULT_CONFIG, ConfigError, config_hash
 from .report import analyse, write_outputs
 
@@ -69,6 +70,47 @@ class StudyBackend(Backend):
         except hm.IntegrationError as e:
             raise HeyokaFailure(str(e)) from None
         return system.model_states(run.Y[1:]), run.n_steps
+
+
+    def heyoka_build(self, case, tol):
+        """A :class:`HeyokaHandle`: heyoka's double-precision integrator of the case's primary
+        reference system at tolerance ``tol`` (high accuracy), built — LLVM-compiled — once, so
+        that the long-time runs and their timings advance it without compiling again."""
+        from validation import heyoka_models as hm
+
+        system = _HEYOKA_SYSTEMS.get(case.name)
+        if system is None:
+            system = hm.system_for(case_model(case), getattr(case, "form", None), "double")
+            _HEYOKA_SYSTEMS[case.name] = system
+        ta = system.integrator(system.system_state0(case_state0(case)), tol, high_accuracy=True)
+        return HeyokaHandle(system, ta)
+
+
+class HeyokaHandle:
+    """A built heyoka integrator of a reference system (``StudyBackend.heyoka_build``): the
+    long-time kind's view of heyoka (validation.study.longtime)."""
+
+    def __init__(self, system, ta):
+        self.system, self.ta = system, ta
+
+    def state0(self, y0):
+        """heyoka's initial state (float64) for the model state ``y0``."""
+        return np.asarray(self.system.system_state0(y0), dtype=float)
+
+    def advance(self, state, t0, times):
+        """(heyoka states at ``times`` (n, d), Taylor steps) from ``state`` at ``t0``, by dense output;
+        :class:`validation.study.longtime.RunFailure` if heyoka stops before the last time."""
+        from validation import heyoka_models as hm
+
+        grid = np.concatenate([[float(t0)], np.asarray(times, dtype=float)])
+        try:
+            run = hm.integrate(self.system, np.asarray(state, dtype=float), grid, ta=self.ta)
+        except hm.IntegrationError as e:
+            raise longtime.RunFailure(str(e)) from None
+        return np.asarray(run.Y[1:], dtype=float), run.n_steps
+
+    def model_states(self, Y):
+        return self.system.model_states(Y)
 
 
 class HeyokaFailure(RuntimeError):
@@ -160,7 +202,7 @@ def plan(cfg: dict, backend) -> tuple[list, list]:
             raise ConfigError(f"{where}.tol: the adaptive methods {', '.join(lacking)} need tolerances 'tol'")
         settings = {m: pm.get(m, ex["tol"] if m in adaptive else ex["h"]) for m in ex["methods"]}
         all_h = sorted({h for m in fixed for h in settings[m]}, reverse=True)
-        if fixed:
+        if fixed and ex["kind"] != "longtime":  # a longtime run's budget is per chunk (longtime.plan_experiment)
             for h in all_h:
                 n = math.ceil(t_end / h - 1e-9)
                 if h > t_end:
@@ -177,6 +219,16 @@ def plan(cfg: dict, backend) -> tuple[list, list]:
                 "adaptive": {m: _is_adaptive(methods, m) for m in ex["methods"]}}
         base = {"v": TASK_VERSION, "kind": ex["kind"], "case": ex["case"], "t_end": t_end,
                 "timing_repeats": cfg["timing_repeats"], "max_steps": cfg["max_steps"]}
+        if ex["kind"] == "longtime":  # its runs are chunked: validation.study.longtime, not tasks here
+            if ex["case"] not in refs:
+                refs[ex["case"]] = _get_reference(case, cfg, backend, where)
+            try:
+                info["longtime"] = longtime.plan_experiment(ex, where, cfg, t_end, settings, info["adaptive"],
+                                                            refs[ex["case"]], _ref_hash(refs[ex["case"]]))
+            except ValueError as e:
+                raise ConfigError(str(e)) from None
+            exps.append(info)
+            continue
         if ex["kind"] == "convergence":
             if ex["case"] not in refs:
                 refs[ex["case"]] = _get_reference(case, cfg, backend, where)
@@ -402,8 +454,9 @@ def _task_func(spec, backend=None):
 # -- the command -------------------------------------------------------------------------------
 #: the files a study writes into its folder (besides the plots, :data:`PLOT_GLOBS`); ``--force``
 #: moves these aside into ``previous-<timestamp>/``
-STUDY_FILES = ("study.json", "tasks.jsonl", "tasks.csv", "results.csv", "results.h5", "summary.json", "report.md")
-PLOT_GLOBS = ("convergence_*.png", "work_precision_*.png", "long_*.png")
+STUDY_FILES = ("study.json", "tasks.jsonl", "tasks.csv", "results.csv", "results.h5", "summary.json", "report.md",
+               "longtime.csv")
+PLOT_GLOBS = ("convergence_*.png", "work_precision_*.png", "long_*.png", "longtime_*.png")
 
 
 def _study_files(out_dir):
@@ -432,7 +485,7 @@ def _move_aside(out_dir):
 
 
 def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force=False, backend=None,
-              progress=True, config_path=None) -> dict:
+              progress=True, config_path=None, chunk_limit=None) -> dict:
     """Run a study (a checked config) into ``out_dir``; returns dict(report, records, analysis, ...).
 
     The study holds an exclusive lock on its folder (``out_dir/.lock``, :func:`validation._io.exclusive`)
@@ -440,6 +493,8 @@ def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force
     config is planned (every case, method, step size and reference checked) before anything in the
     folder changes; ``force`` then moves the previous study's files into ``previous-<timestamp>/``
     (``moved_to`` in the result) — nothing is deleted.  Every output is replaced atomically.
+    ``chunk_limit`` (tests): the long-time runs advance at most that many chunks, then
+    :class:`validation.study.longtime.Interrupted` is raised (their chunks stay recorded).
     """
     backend = backend or StudyBackend()
     out_dir = pathlib.Path(out_dir)
@@ -453,10 +508,11 @@ def run_study(cfg, out_dir, *, workers=None, scheduler=None, resume=False, force
             f.unlink(missing_ok=True)
         if (out_dir / "results.h5.tmp").is_file():  # the fixed temporary name of older versions
             (out_dir / "results.h5.tmp").unlink()
-        return _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path)
+        return _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path,
+                          chunk_limit)
 
 
-def _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path):
+def _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progress, config_path, chunk_limit=None):
     meta_path = out_dir / "study.json"
     store = engine.TaskStore(out_dir / "tasks.jsonl")
     h = config_hash(cfg)
@@ -514,12 +570,20 @@ def _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progres
             done[key] = rec
     except _io.OutputError as e:
         raise _io.OutputError(f"study stopped: {e}; {kept}") from None
+    lt_exps = [e for e in exps if e["kind"] == "longtime"]
+    lt_results = {}
+    if lt_exps:
+        try:
+            lt_results = longtime.run_experiments(lt_exps, store, done, backend, workers=workers, scheduler=scheduler,
+                                                  progress=progress, chunk_limit=chunk_limit, error_keys=_error_keys)
+        except _io.OutputError as e:
+            raise _io.OutputError(f"study stopped: {e}; {kept}") from None
     total = time.perf_counter() - t0
     records = []
     for t in tasks:
         k = engine.task_key(t["spec"])
         records.append(dict(done[k], experiment=t["experiment"], spec=t["spec"]))
-    analysis = analyse(records, exps, cfg)
+    analysis = analyse(records, exps, cfg, longtime_results=lt_results)
     where = f"dask scheduler {scheduler}" if scheduler else \
         f"{workers or engine.default_workers()} local worker process(es)"
     try:
