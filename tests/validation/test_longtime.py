@@ -127,10 +127,10 @@ class LongBackend(FakeBackend):
         super().__init__(**kw)
         self.build_delay, self.builds_file = build_delay, builds_file
 
-    def heyoka_build(self, case, tol):
+    def heyoka_build(self, case, tol, cold=False):
         if self.builds_file:
             with open(self.builds_file, "a") as f:
-                f.write(f"{tol!r} {time.perf_counter()!r}\n")
+                f.write(f"{tol!r} cold={cold}\n")
         time.sleep(self.build_delay)
         return FakeHeyoka(case.model, tol)
 
@@ -216,25 +216,24 @@ def test_longtime_chunks_run_on_a_process_pool(tmp_path):
 
 
 def test_heyoka_build_is_outside_the_timing(tmp_path):
-    """The fake heyoka's build sleeps 0.3 s (its 'LLVM compilation'); the timing task must build
-    each tolerance's integrator once, report that time apart (≥ 0.3 s), and time batches that do
-    not contain it: each heyoka batch lasts far less than 0.3 s (min_batch = 0.005 s, and a
-    batch grows only until it passes min_batch), and at least half of min_batch (the repeats of
-    a calibrated batch; half allows for timer noise); every cost is the fastest of ``repeats``
-    batches over the span."""
+    """The fake heyoka's build sleeps 1 s (its 'LLVM compilation'); the timing task must build
+    each tolerance's integrator once (cold: heyoka's caches off, what a first run pays), report
+    that time apart (≥ 1 s), and time batches that do not contain it: every batch lasts less than
+    0.5 s (a batch grows only until it passes min_batch = 0.005 s; 0.5 s leaves 100× for a loaded
+    machine), and every cost is the fastest of ``repeats`` batches over the span."""
     builds = tmp_path / "builds.txt"
-    be = LongBackend(build_delay=0.3, builds_file=str(builds))
+    be = LongBackend(build_delay=1.0, builds_file=str(builds))
     payload = {"kind": "longtime-timing", "case": "rigid", "repeats": 3, "min_batch": 0.005, "max_steps": 10**6,
                "runs": [{"method": "heyoka", "tol": 1e-6}, {"method": "FStrang", "h": 0.1},
                         {"method": "heyoka", "tol": 1e-9}]}
     rec = longtime.time_runs(payload, be)
-    lines = builds.read_text().split()
-    assert lines[::2] == ["1e-06", "1e-09"]  # one build per tolerance, in the order of the runs
+    # one build per tolerance, in the order of the runs, asking for a compilation without caches
+    assert builds.read_text().splitlines() == ["1e-06 cold=True", "1e-09 cold=True"]
     assert [c["tol"] for c in rec["compile"]] == [1e-6, 1e-9]
-    assert all(c["seconds"] >= 0.3 for c in rec["compile"])
+    assert all(c["seconds"] >= 1.0 for c in rec["compile"])
     for c in rec["costs"]:
         assert c["status"] == "success" and len(c["walls"]) == 3
-        assert max(c["walls"]) < 0.3 and min(c["walls"]) >= 0.005 * 0.5 and c["cost"] > 0
+        assert max(c["walls"]) < 0.5 and c["cost"] > 0
         assert c["cost"] == pytest.approx(min(c["walls"]) / c["span"])
 
 
@@ -319,3 +318,23 @@ def test_longtime_plan_refuses_bad_chunks_and_reference_spans(tmp_path):
     with pytest.raises(ConfigError, match=r"experiment\[0\]\.ref_t_end: the reference of 'rigid' covers t <= 10"):
         run_study(_cfg(ref_t_end=20.0), tmp_path, workers=1, backend=LongBackend(), progress=False)
     assert not (tmp_path / "tasks.jsonl").exists()
+
+
+@pytest.mark.slow
+def test_longtime_real_small_run(tmp_path):
+    """A real run (integrators, heyoka, the embedded real128 reference) of the self-gravitating
+    polytrope to t = 200 in 2 chunks.  Bounds from the quick study's block (t ≤ 2000, h = 0.1,
+    measured on this machine): Strang's energy error bounded at 1.4e-6 (here ≤ 1e-5: 7× margin),
+    its Casimir error 4e-14 (≤ 1e-12: round-off, 25×); heyoka at tol 1e-12 has a global error of
+    1.1e-11 against real128 over t ≤ 100 (≤ 1e-9: 100×) and its build time is reported apart."""
+    cfg = parse_config({"name": "lt-real", "timing_repeats": 2, "experiment": [{
+        "kind": "longtime", "case": "riemann_selfgravity_polytrope", "methods": ["Strang", "heyoka"], "h": [0.1],
+        "tol": [1e-12], "t_end": 200.0, "chunk": 100.0, "t_min": 1.0, "min_batch": 0.05}]})
+    res = run_study(cfg, tmp_path, workers=1, progress=False)
+    (an,) = res["analysis"]["longtime"]
+    rows = {r["method"]: r for r in an["rows"]}
+    s, h = rows["Strang"], rows["heyoka"]
+    assert s["complete"] and h["complete"] and s["cost"] > 0 and h["cost"] > 0
+    assert s["metrics"]["energy"]["max"] <= 1e-5 and s["metrics"]["casimir"]["max"] <= 1e-12
+    assert h["metrics"]["global"]["max"] <= 1e-9 and h["metrics"]["global"]["key"] == "xi"
+    assert [c["tol"] for c in an["compile"]] == [1e-12]

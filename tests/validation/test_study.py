@@ -53,7 +53,7 @@ def test_the_quick_study_config_parses():
     cfg = study.load_config()
     assert cfg["name"] == "quick"
     kinds = {e["kind"] for e in cfg["experiment"]}
-    assert kinds == {"convergence", "long"}
+    assert kinds == {"convergence", "long", "longtime"}
     assert any("heyoka" in e["methods"] for e in cfg["experiment"])
 
 

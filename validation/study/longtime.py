@@ -31,9 +31,10 @@ Three kinds of work, all recorded in the study's task store (``DIR/tasks.jsonl``
   log-spaced sample times of the reference that every step size divides.
 * **Timing**: one task per experiment, run after every chunk has finished and *serially* (one
   process, the other cores idle), so that the costs are one run's and their ratios are
-  meaningful.  heyoka's integrator is built (LLVM-compiled) before anything is timed and its
-  build time reported apart; every method warms up (numba compiles) untimed; then each method's
-  span is doubled until one batch lasts ≥ ``min_batch`` s (0.2 s: above the noise of a loaded
+  meaningful.  heyoka's integrator is built (LLVM-compiled, with heyoka's caches of compiled
+  code off: what a first run pays) before anything is timed and its build time reported apart;
+  every method warms up (numba compiles) untimed; then each method's
+  span is grown (at least doubled each time) until one batch lasts ≥ ``min_batch`` s (0.2 s: above the noise of a loaded
   2-core machine), and the batches are repeated ``timing_repeats`` times round-robin over the
   methods (interleaved, so a change of machine load hits all alike).  The cost is the fastest
   batch's wall time over its span (s per unit time), from the initial state.
@@ -361,7 +362,7 @@ def _runner(backend, case, model, y0, r, build_times):
     """A function span -> (ok, message) that runs ``r`` from the initial state over [0, span]."""
     if r["method"] == HEYOKA:
         w0 = time.perf_counter()
-        hd = backend.heyoka_build(case, r["tol"])  # LLVM compilation: outside every timing
+        hd = backend.heyoka_build(case, r["tol"], cold=True)  # LLVM compilation, uncached: outside every timing
         build_times.append({"tol": r["tol"], "seconds": time.perf_counter() - w0})
         s0 = np.asarray(hd.state0(y0), dtype=float)
 

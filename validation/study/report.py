@@ -398,7 +398,8 @@ def _verdict(t):
     if best is None:
         return "no run meets it"
     if best["method"] == longtime.HEYOKA:
-        return (f"heyoka wins ({_run_label(best)}): {fmt(1 / t['heyoka_ratio'])}× cheaper than {_run_label(other)}"
+        return (f"heyoka wins ({best['setting']} = {best['value']:g}): {fmt(1 / t['heyoka_ratio'])}× cheaper than "
+                f"{_run_label(other)}"
                 if other else "heyoka wins: no other method meets it")
     if hey is None:
         return f"{best['method']} wins; no heyoka tolerance meets it"
@@ -436,7 +437,8 @@ def longtime_section(an, figs, cmd):
                  f"{fmt(m.get('kelvin', {}).get('max'))} | {fmt(g.get('max'))} ({g.get('key', '') or '—'}) |")
     L.append("")
     if an["compile"]:
-        L += ["heyoka integrator build (LLVM compilation), not in any cost: "
+        L += ["heyoka integrator build (LLVM compilation with heyoka's caches off: what a first run pays), not in "
+              "any cost: "
               + ", ".join(f"tol {c['tol']:g}: {c['seconds']:.2f} s" for c in an["compile"]) + ".", ""]
     L += [f"### Cheapest to an energy-error target at the horizon ({an['experiment']})", "",
           "For each horizon H and target ε: the cheapest run whose extrapolated energy error at H is ≤ ε, the next "

@@ -72,17 +72,31 @@ class StudyBackend(Backend):
         return system.model_states(run.Y[1:]), run.n_steps
 
 
-    def heyoka_build(self, case, tol):
+    def heyoka_build(self, case, tol, cold=False):
         """A :class:`HeyokaHandle`: heyoka's double-precision integrator of the case's primary
         reference system at tolerance ``tol`` (high accuracy), built — LLVM-compiled — once, so
-        that the long-time runs and their timings advance it without compiling again."""
+        that the long-time runs and their timings advance it without compiling again.
+        ``cold=True`` compiles with heyoka's in-memory and on-disk caches of compiled code off
+        (the disk cache is restored after), so that timing the build measures the compilation a
+        first run pays, not a cache hit (measured: 0.6–2.8 s against ~0.02 s from the cache)."""
+        import heyoka as hy
+
         from validation import heyoka_models as hm
 
         system = _HEYOKA_SYSTEMS.get(case.name)
         if system is None:
             system = hm.system_for(case_model(case), getattr(case, "form", None), "double")
             _HEYOKA_SYSTEMS[case.name] = system
-        ta = system.integrator(system.system_state0(case_state0(case)), tol, high_accuracy=True)
+        state0 = system.system_state0(case_state0(case))
+        if not cold:
+            return HeyokaHandle(system, system.integrator(state0, tol, high_accuracy=True))
+        disk = hy.llvm_state.get_diskcache_enabled()
+        hy.llvm_state.set_diskcache_enabled(False)
+        hy.llvm_state.clear_memcache()
+        try:
+            ta = system.integrator(state0, tol, high_accuracy=True)
+        finally:
+            hy.llvm_state.set_diskcache_enabled(disk)
         return HeyokaHandle(system, ta)
 
 
