@@ -346,6 +346,11 @@ def write_report(path, cfg, exps, records, analysis, figures, total_wall, where,
           "- `summary.json` — per case and method: order_fitted, order_declared, fit_range, energy_error_max, "
           "casimir_error_max, wall_time; the fastest table; the long-run slopes.",
           "- `tasks.jsonl` — the finished task records (what a resumed study reuses); `study.json` — the config.", ""]
+    if analysis.get("longtime"):
+        L[-1:] = ["- `longtime.csv` — one row per long-time run: cost per unit time, and per metric the largest error, "
+                  "the fitted growth law and the extrapolations to the horizons; `tasks.jsonl` also holds every "
+                  "finished chunk of those runs (end state, errors, maxima so far: what a resumed study continues "
+                  "from).", ""]
     _io.write_text(path, "\n".join(L), what="study report")
     return path
 
