@@ -202,6 +202,24 @@ def test_longtime_interrupted_study_resumes_without_redoing_chunks(tmp_path):
         assert r["state"] == w["state"] and r["errors"] == w["errors"] and r["max"] == w["max"]
 
 
+def test_longtime_run_extended_to_a_longer_t_end_reuses_its_chunks(tmp_path):
+    """A study run to t_end = 40, then the same with t_end = 60 (same chunks of 10): the 4
+    chunks of every run are reused (recorded once), 2 more are appended, and the extended run
+    equals, bit for bit, a fresh run to 60 (the sample grid t_min·10^(k/spd) and the chunk
+    boundaries do not depend on t_end)."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_study(_cfg(), a, workers=1, backend=LongBackend(), progress=False)
+    short = {r["key"] for r in _chunk_records(a / "tasks.jsonl")}
+    run_study(_cfg(t_end=60.0), a, workers=1, backend=LongBackend(), progress=False, resume=True)
+    longer = _chunk_records(a / "tasks.jsonl")
+    assert len(longer) == len({r["key"] for r in longer}) == 3 * 6 and short <= {r["key"] for r in longer}
+    run_study(_cfg(t_end=60.0), b, workers=1, backend=LongBackend(), progress=False)
+    fresh = {r["key"]: r for r in _chunk_records(b / "tasks.jsonl")}
+    assert set(fresh) == {r["key"] for r in longer}
+    for r in longer:
+        assert r["state"] == fresh[r["key"]]["state"] and r["errors"] == fresh[r["key"]]["errors"]
+
+
 def test_longtime_chunks_run_on_a_process_pool(tmp_path):
     """With 2 worker processes the workers append their chunk records themselves (the study's
     task store): all 4 chunks of each of the 2 runs are recorded once, and a second call reuses

@@ -23,7 +23,10 @@ Three kinds of work, all recorded in the study's task store (``DIR/tasks.jsonl``
   Each finished chunk is one record ``{"run": spec, "chunk": i}`` appended at once (by the worker
   that ran it, through :class:`validation.engine.TaskStore`, i.e. :func:`validation._io.append_line`)
   with its end state and the maxima so far; a study run again continues every run from its last
-  recorded chunk.  (On a dask cluster the workers cannot reach the folder: their chunk records
+  recorded chunk.  A chunk is identified without t_end (:func:`chunk_spec`; the sample grid
+  t_min·10^(k/samples_per_decade) does not depend on it either), so a study whose t_end is
+  raised (say from 10⁴ to 10⁶), run with ``--resume`` on the same folder, continues every run
+  from where the shorter one ended.  (On a dask cluster the workers cannot reach the folder: their chunk records
   come back with the task and are appended by the study, so a kill there loses the runs in flight.)
   Adaptive methods restart their step-size controller at each chunk boundary (heyoka keeps its
   integrator and restarts its step); chunks of 10³ time units make that a ≤ 1e-3 effect on cost.
@@ -90,11 +93,13 @@ def _setting(run):
 
 
 def sample_times(run):
-    """Log-spaced sample times of a run in [t_min, t_end] (``samples_per_decade`` per decade; for a
-    fixed step whole numbers of steps, at least one), as (times, steps or None)."""
-    t_min, t_end = run["t_min"], run["t_end"]
-    n = max(2, int(math.ceil(run["samples_per_decade"] * math.log10(t_end / t_min))) + 1)
-    t = np.geomspace(t_min, t_end, n)
+    """The log-spaced sample times t_min·10^(k/samples_per_decade) ≤ t_end of a run (for a fixed
+    step rounded to whole numbers of steps, at least one), as (times, steps or None).  The grid
+    does not depend on t_end, so a longer run shares every chunk of a shorter one (see
+    :func:`chunk_key`); every chunk end is sampled too (:func:`chunk_layout`)."""
+    t_min, t_end, spd = run["t_min"], run["t_end"], run["samples_per_decade"]
+    k = np.arange(int(math.floor(spd * math.log10(t_end / t_min) + 1e-9)) + 1)
+    t = t_min * 10.0 ** (k / spd)
     if "h" in run:
         steps = np.unique(np.maximum(np.round(t / run["h"]), 1).astype(np.int64))
         return steps * run["h"], steps
@@ -103,7 +108,8 @@ def sample_times(run):
 
 def chunk_layout(run) -> list:
     """The chunks of a run: dicts t0, t1 and the sample times in (t0, t1] (t1 included); for a
-    fixed step also n0, n1 and the sample step counts.  Fixed by the spec alone."""
+    fixed step also n0, n1 and the sample step counts.  Fixed by the spec alone: chunk i ends at
+    (i + 1)·chunk (a whole number of steps), the last at t_end."""
     t_end, chunk = run["t_end"], run["chunk"]
     times, steps = sample_times(run)
     if "h" in run:
@@ -186,9 +192,16 @@ def plan_experiment(ex, where, cfg, t_end, settings, adaptive, ref, ref_hash) ->
             "targets": list(ex["targets"]), "ref_t_end": float(times[-1]), "chunk": float(chunk)}
 
 
-def chunk_key(run, i) -> str:
-    """The task-store key of chunk ``i`` of ``run``."""
-    return engine.task_key({"run": run, "chunk": i})
+def chunk_spec(run, i, t1) -> dict:
+    """What identifies chunk ``i`` (ending at ``t1``) of ``run``: the run's spec without t_end
+    (the chunks before the end do not depend on it: a run extended to a longer t_end reuses every
+    chunk of the shorter one), the index and the end time."""
+    return {"run": {k: v for k, v in run.items() if k != "t_end"}, "chunk": i, "t1": t1}
+
+
+def chunk_key(run, i, t1) -> str:
+    """The task-store key of chunk ``i`` (ending at ``t1``) of ``run``."""
+    return engine.task_key(chunk_spec(run, i, t1))
 
 
 # -- advancing a run -----------------------------------------------------------------------------
@@ -302,11 +315,12 @@ def run_chunks(payload, backend):
         errors = _errors(model, res["states"][:nd], inv0) if nd else {}
         for k, v in errors.items():
             maxima[k] = max(maxima.get(k, 0.0), float(np.max(v)))
-        rec = {"key": chunk_key(run, i), "spec": {"run": run, "chunk": i}, "status": res["status"],
+        t1 = layout[i]["t1"]
+        rec = {"key": chunk_key(run, i, t1), "spec": chunk_spec(run, i, t1), "status": res["status"],
                "message": res["message"], "t": layout[i]["times"][:nd], "errors": errors, "max": dict(maxima),
                "state": None if res["state"] is None else np.asarray(res["state"], dtype=float).tolist(),
                "t_reached": layout[i]["times"][nd - 1] if nd else layout[i]["t0"], "steps": res["steps"],
-               "cpu_time": cpu, "wall_time": wall, "n_chunks": len(layout),
+               "cpu_time": cpu, "wall_time": wall,
                "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
         if store is not None:
             store.append(rec)
@@ -455,8 +469,8 @@ def task_func(payload, backend=None, error_keys=None):
 def collect_chunks(run, done):
     """The consecutive finished chunk records 0, 1, … of ``run`` in ``done`` (key -> record)."""
     out = []
-    for i in range(len(chunk_layout(run))):
-        rec = done.get(chunk_key(run, i))
+    for i, c in enumerate(chunk_layout(run)):
+        rec = done.get(chunk_key(run, i, c["t1"]))
         if rec is None:
             break
         out.append(rec)
