@@ -220,6 +220,25 @@ def test_longtime_run_extended_to_a_longer_t_end_reuses_its_chunks(tmp_path):
         assert r["state"] == fresh[r["key"]]["state"] and r["errors"] == fresh[r["key"]]["errors"]
 
 
+@pytest.mark.fault("study longtime", "a run diverges in its first chunk (FDiverge: |L| grows past 1.0001)",
+                   "recorded with its status; no extrapolation, not in the tables; not rerun on resume")
+def test_longtime_failing_run_is_recorded_and_left_out(tmp_path):
+    cfg = _cfg(methods=["FStrang", "FDiverge"])
+    res = run_study(cfg, tmp_path, workers=1, backend=LongBackend(), progress=False)
+    rows = {r["method"]: r for r in res["analysis"]["longtime"][0]["rows"]}
+    bad = rows["FDiverge"]
+    assert bad["status"] == "diverged" and not bad["complete"] and "1.0001" in bad["message"]
+    energy = bad["metrics"].get("energy", {"at": {}})  # absent when it failed before its first sample
+    assert all(np.isnan(v) for v in energy["at"].values())
+    for t in res["analysis"]["longtime"][0]["tables"]:
+        assert all(c["method"] != "FDiverge" for c in t["ranking"]) and "FDiverge" in t["never"]
+    assert "FDiverge — stopped at t = " in (tmp_path / "report.md").read_text()
+    assert res["longtime_runs"] == 2 and res["longtime_incomplete"] == 1
+    n = len(_records(tmp_path / "tasks.jsonl"))
+    run_study(cfg, tmp_path, workers=1, backend=LongBackend(), progress=False)
+    assert len(_records(tmp_path / "tasks.jsonl")) == n  # a failed run is finished: not run again
+
+
 def test_longtime_chunks_run_on_a_process_pool(tmp_path):
     """With 2 worker processes the workers append their chunk records themselves (the study's
     task store): all 4 chunks of each of the 2 runs are recorded once, and a second call reuses

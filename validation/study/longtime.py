@@ -493,7 +493,7 @@ def run_experiments(exps, store, done, backend, *, workers=None, scheduler=None,
     import functools
 
     func = functools.partial(task_func, backend=backend, error_keys=error_keys)
-    payloads, owners = [], {}
+    payloads, ref_keys = [], set()
     for ex in exps:
         lt = ex["longtime"]
         for run in lt["runs"]:
@@ -509,12 +509,12 @@ def run_experiments(exps, store, done, backend, *, workers=None, scheduler=None,
             k = engine.task_key(ref)
             if k not in done:
                 payloads.append(dict(ref))
-                owners[k] = k
+                ref_keys.add(k)
     interrupted = False
     failures = []
     for key, rec in engine.run_tasks(func, payloads, workers=workers, scheduler=scheduler, progress=progress,
                                      desc="longtime runs"):
-        if key in owners:  # a global-error run: the study appends its record
+        if key in ref_keys:  # a global-error run: the study appends its record
             rec = dict(rec, key=key, finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
             store.append(rec)
             done[key] = rec
@@ -524,7 +524,9 @@ def run_experiments(exps, store, done, backend, *, workers=None, scheduler=None,
         if rec.get("status") == "interrupted":
             interrupted = True
         elif rec.get("status") in ("error", "worker_lost"):
-            failures.append(rec.get("message", ""))
+            r = next(p["run"] for p in payloads if engine.task_key(p) == key)
+            failures.append(f"{r['case']} {r['method']} {'/'.join(f'{k} = {v:g}' for k, v in [_setting(r)])}: "
+                            f"{rec.get('status')}: {rec.get('message', '')}")
     loaded = store.load()  # what the workers appended
     done.update({k: v for k, v in loaded.items() if k not in done})
     if interrupted:
@@ -571,6 +573,8 @@ def analyse(ex, result) -> dict:
         last = chunks[-1] if chunks else {}
         status = last.get("status", "missing") if chunks else "missing"
         done_all = bool(chunks) and status == "success" and len(chunks) == len(chunk_layout(run))
+        if status == "success" and not done_all:  # its task raised or was lost: it continues on resume
+            status = "incomplete"
         row = {"method": run["method"], "setting": setting, "value": value, "status": status,
                "message": last.get("message", ""), "t_reached": float(last.get("t_reached", 0.0)) if chunks else 0.0,
                "t_end": run["t_end"], "complete": done_all,

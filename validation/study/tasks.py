@@ -607,4 +607,7 @@ def _run_study(cfg, out_dir, workers, scheduler, resume, force, backend, progres
         raise _io.OutputError(f"study stopped writing its outputs: {e}; {kept}") from None
     return {"report": report_path, "records": records, "analysis": analysis, "wall_time": total,
             "n_run": len(todo), "n_reused": len(by_key) - len(todo), "moved_to": moved,
-            "skipped_records": store.skipped}
+            "skipped_records": store.skipped,
+            # the longtime runs (not in "records": they are chunked, validation.study.longtime)
+            "longtime_runs": sum(len(r["rows"]) for r in analysis.get("longtime", [])),
+            "longtime_incomplete": sum(not row["complete"] for r in analysis.get("longtime", []) for row in r["rows"])}
