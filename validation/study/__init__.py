@@ -14,6 +14,14 @@ is a list of *experiments*, each on one case:
   needed), optionally as the RMS over an ensemble of perturbed initial conditions
   (:func:`validation.stability.perturb`).  These give the energy / Casimir error against t on
   log–log axes, with Brouwer's √t line for double precision.
+* ``kind = "longtime"`` (issue 12, :mod:`.longtime`): long-time work–precision — every method and
+  heyoka at a ladder of tolerances run to t_end ≥ 10⁴ in chunks (each chunk recorded in
+  ``tasks.jsonl``, so a killed study resumes from its last chunk, and a larger t_end extends the
+  runs), the cost per unit of simulated time from interleaved batches ≥ ``min_batch`` (heyoka's
+  compilation outside the timing), the energy, Casimir, L_lab and Kelvin errors, the global error
+  against a real128 reference on [0, ``ref_t_end``], each error's growth law (bounded, √t, t;
+  :func:`validation.analysis.fit_growth_law`) extrapolated to the ``horizons``, the Pareto fronts,
+  and, per energy-error target, the cheapest method and its ratio to the next.
 
 ``heyoka`` is a contender like any other method: a double-precision Taylor integration of the
 case's heyoka reference model at the given tolerances, timed the same way.

@@ -1,7 +1,8 @@
 """``liegauge study``: the command line of the study (:func:`validation.study.run_study`).
 
-Exit status: 0 when the study ran and at least one task succeeded (failed tasks are counted in the
-last line and listed in report.md); 1 when every task failed, or an output could not be written
+Exit status: 0 when the study ran and at least one task (or long-time run) succeeded (failed ones
+are counted in the last line and listed in report.md); 1 when every task and long-time run failed,
+or an output could not be written
 (the message says what is kept); 2 when the command was refused before running (a bad argument or
 config, a folder held by another study or another run).
 """
@@ -68,10 +69,12 @@ def main(args):
         return 2
     n = len(res["records"])
     n_fail = sum(r["status"] != "success" for r in res["records"])
+    n_long, n_long_bad = res.get("longtime_runs", 0), res.get("longtime_incomplete", 0)
+    long = f"; {n_long} long-time runs, {n_long_bad} incomplete" if n_long else ""
     print(f"study {cfg['name']!r}: {n} tasks ({res['n_run']} run in {res['wall_time']:.1f} s, "
-          f"{res['n_reused']} reused; {n_fail} of {n} failed); report: {res['report']}")
-    if n and n_fail == n:
-        print(f"liegauge study: error: every one of the {n} tasks failed (their statuses and messages are in "
-              f"{res['report']}, section 'Failed tasks')", file=sys.stderr)
+          f"{res['n_reused']} reused; {n_fail} of {n} failed{long}); report: {res['report']}")
+    if n + n_long and n_fail + n_long_bad == n + n_long:
+        print(f"liegauge study: error: every one of the {n} tasks and {n_long} long-time runs failed (their "
+              f"statuses and messages are in {res['report']})", file=sys.stderr)
         return 1
     return 0
