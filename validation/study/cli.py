@@ -74,7 +74,8 @@ def main(args):
     print(f"study {cfg['name']!r}: {n} tasks ({res['n_run']} run in {res['wall_time']:.1f} s, "
           f"{res['n_reused']} reused; {n_fail} of {n} failed{long}); report: {res['report']}")
     if n + n_long and n_fail + n_long_bad == n + n_long:
-        print(f"liegauge study: error: every one of the {n} tasks and {n_long} long-time runs failed (their "
-              f"statuses and messages are in {res['report']})", file=sys.stderr)
+        what = f"{n} tasks" + (f" and {n_long} long-time runs" if n_long else "")
+        print(f"liegauge study: error: every one of the {what} failed (their statuses and messages are in "
+              f"{res['report']}, section 'Failed tasks')", file=sys.stderr)
         return 1
     return 0
