@@ -160,10 +160,26 @@ def _dV(a0, a1, a2, params, off):
             g1 += (1.0 - c2) * u / a1
             g2 += (1.0 - c2) * u / a2
         elif code == TERM_SELF_ENERGY:
+            # two R_D directly, the third from R_D(y,z,x) + R_D(z,x,y) + R_D(x,y,z) = 3/√(xyz)
+            # (DLMF 19.21.13; Σ A_i = 2 for the index symbols): the one of the smallest axis, the
+            # largest of the three, so the subtraction loses at most a factor 3 (one R_D less)
             x0, x1, x2 = a0 * a0, a1 * a1, a2 * a2
-            g0 += -0.2 * c1 * a0 * _elliprd(x1, x2, x0, 0)
-            g1 += -0.2 * c1 * a1 * _elliprd(x2, x0, x1, 0)
-            g2 += -0.2 * c1 * a2 * _elliprd(x0, x1, x2, 0)
+            s3 = 3.0 / abs(a0 * a1 * a2)
+            if x0 <= x1 and x0 <= x2:
+                d1 = _elliprd(x2, x0, x1, 0)
+                d2 = _elliprd(x0, x1, x2, 0)
+                d0 = s3 - d1 - d2
+            elif x1 <= x2:
+                d0 = _elliprd(x1, x2, x0, 0)
+                d2 = _elliprd(x0, x1, x2, 0)
+                d1 = s3 - d0 - d2
+            else:
+                d0 = _elliprd(x1, x2, x0, 0)
+                d1 = _elliprd(x2, x0, x1, 0)
+                d2 = s3 - d0 - d1
+            g0 += -0.2 * c1 * a0 * d0
+            g1 += -0.2 * c1 * a1 * d1
+            g2 += -0.2 * c1 * a2 * d2
         elif code == TERM_SURFACE:
             x0, x1, x2 = 1.0 / (a0 * a0), 1.0 / (a1 * a1), 1.0 / (a2 * a2)
             P = a0 * a1 * a2
