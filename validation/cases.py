@@ -663,12 +663,14 @@ def search_near_degenerate(seed=2024, n_trials=64, T=30.0, scale=0.1, rtol=1e-11
 # the long-time work–precision problem (issue 12)
 
 
-def _harmonic_polytrope_problem(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
-    """(model, y0) of the harmonic + polytrope ellipsoid of ``validation.benchmarks.run.riemann_polytrope_system``
-    (the benchmark's problem, rebuilt here so the catalogue does not import the benchmarks; a test
-    checks that both give the same model and state): V = (k/2) Σ a² + κ (a1a2a3)^(1−γ) with κ from
-    k a3² = (γ−1) U, so that L, C along axis 3 with ∂H/∂a = 0 is a rotating triaxial equilibrium,
-    then a, ω, λ, ȧ perturbed by a few per cent (all gaps |a_i − a_j| stay > 0.2)."""
+def harmonic_polytrope_equilibrium(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
+    """(model, y_eq, κ): the rotating triaxial equilibrium of a Riemann ellipsoid in
+    V = (k/2) Σ a² + κ (a1a2a3)^(1−γ) with L and C along axis 3 and ∂H/∂a = 0.
+
+    Axis 3 balances trap and pressure alone (∂h_3/∂a_3 = 0): k a_3² = (γ−1) U fixes κ.  Axes 1
+    and 2: with F_i = ∂V/∂a_i, ∂h_3/∂a_1 = tp − tm = −F_1 and ∂h_3/∂a_2 = tp + tm = −F_2
+    (``RiemannEllipsoid.dH_da``) give (L_3 ± C_3)² from tp = −(F_1+F_2)/2 ≤ 0, tm = (F_1−F_2)/2 ≥ 0.
+    (The tests check ∂H/∂a = 0 and L̇ = Ċ = 0 there: tests/integrators/test_compiled.py.)"""
     a = np.asarray(a, dtype=float)
     kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)
     model = lg.RiemannEllipsoid(potential=P.Harmonic(k) + P.Polytrope(kappa, gamma))
@@ -677,6 +679,15 @@ def _harmonic_polytrope_problem(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
     Pl = np.sqrt(model.m * s**3 * (F[0] + F[1]))
     Mn = np.sqrt(model.m * d**3 * (F[0] - F[1]))
     eq = model.pack(R=np.eye(3), S=np.eye(3), a=a, p=np.zeros(3), L=[0, 0, (Pl + Mn) / 2], C=[0, 0, (Pl - Mn) / 2])
+    return model, eq, kappa
+
+
+def harmonic_polytrope_problem(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
+    """(model, y0): :func:`harmonic_polytrope_equilibrium` with a, ω, λ, ȧ perturbed by a few per
+    cent, so that it oscillates with all gaps |a_i − a_j| > 0.2 (the benchmarks' problem,
+    ``validation.benchmarks.run``, and issue 12's long-time work–precision case)."""
+    model, eq, _ = harmonic_polytrope_equilibrium(a, k, gamma)
+    a = np.asarray(a, dtype=float)
     y0 = model.state(a=a + [0.03, -0.02, 0.01], omega=model.omega(eq) + [0.02, -0.01, 0.03],
                      lam=model.lam(eq) + [-0.01, 0.02, 0.01], adot=(0.01, 0.02, -0.01))
     return model, y0
@@ -685,8 +696,8 @@ def _harmonic_polytrope_problem(a=(1.4, 1.0, 0.6), k=1.0, gamma=5.0 / 3.0):
 _add(
     Case(
         "riemann_harmonic_polytrope",
-        lambda: _harmonic_polytrope_problem()[0],
-        lambda model: _harmonic_polytrope_problem()[1],
+        lambda: harmonic_polytrope_problem()[0],
+        lambda model: harmonic_polytrope_problem()[1],
         t_end=100.0,
         description="Riemann ellipsoid in the harmonic trap k = 1 plus a polytropic pressure "
         "κ (a1a2a3)^(−2/3) (γ = 5/3, κ from k a3² = (γ−1) U at a = (1.4, 1, 0.6)): a rotating triaxial "

@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import io
 import pathlib
-import re
 
 import numpy as np
 
 from . import _io
+from .plots import _slug, _style  # one style per method across the study's figures
 
 #: where exact zeros are drawn on log axes (an invariant kept bit-exactly)
 DISPLAY_FLOOR = 1e-18
-MARKERS = "osD^v<>pPX*h"
 
 
 def _figure(nplots, ncols=3, width=4.6, height=3.8):
@@ -39,25 +38,6 @@ def _save(fig, path):
     fig.savefig(buf, dpi=100, format="png")
     _io.write_bytes(path, buf.getvalue(), what="plot")
     return str(path)
-
-
-def _style(methods):
-    """A colour and marker per method; heyoka black stars (as validation.plots)."""
-    from matplotlib import colormaps
-
-    cmap = colormaps["tab10"]
-    out, n = {}, 0
-    for m in methods:
-        if m == "heyoka":
-            out[m] = {"color": "black", "marker": "*"}
-        else:
-            out[m] = {"color": cmap(n % 10), "marker": MARKERS[n % len(MARKERS)]}
-            n += 1
-    return out
-
-
-def _slug(text):
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
 
 def _label(r):

@@ -28,6 +28,7 @@ from problems import central_difference
 from integrators import compiled as C
 from liegauge import SO3
 from liegauge import potentials as P
+from validation.cases import harmonic_polytrope_equilibrium
 from liegauge.kernels import kernels_for
 
 KERNEL_RTOL = 2e-15
@@ -283,23 +284,11 @@ def test_every_builtin_potential_has_kernels_and_python_physics_falls_back_with_
 
 # -- whole runs: compiled executors against the numpy walk ---------------------------------------
 def triaxial_equilibrium(a=(1.4, 1.0, 0.6), k=1.0, gamma=5 / 3):
-    """A rotating triaxial equilibrium in a harmonic trap with polytropic pressure, found for
-    these tests: L and C along axis 3, ∂H/∂a = 0.
-
-    Axis 3 balances trap and pressure alone (∂h_3/∂a_3 = 0): k a_3² = (γ−1) U fixes κ.  Axes 1
-    and 2: with F_i = ∂V/∂a_i, ∂h_3/∂a_1 = tp − tm = −F_1 and ∂h_3/∂a_2 = tp + tm = −F_2
-    (``RiemannEllipsoid.dH_da``) give (L_3 ± C_3)² from tp = −(F_1+F_2)/2 ≤ 0, tm = (F_1−F_2)/2 ≥ 0.
+    """A rotating triaxial equilibrium in a harmonic trap with polytropic pressure (L and C along
+    axis 3, ∂H/∂a = 0: ``validation.cases.harmonic_polytrope_equilibrium``, checked below).
     Perturbed by a few per cent it oscillates with all gaps |a_i − a_j| > 0.2 for 10⁵ steps of
-    h = 0.01 (checked when written): a nonlinear problem far from the chart's singular set.
-    """
-    a = np.asarray(a, dtype=float)
-    kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)
-    model = lg.RiemannEllipsoid(potential=P.Harmonic(k) + P.Polytrope(kappa, gamma))
-    F = model.dV(a)
-    s, d = a[0] + a[1], a[0] - a[1]
-    Pl = np.sqrt(model.m * s**3 * (F[0] + F[1]))
-    Mn = np.sqrt(model.m * d**3 * (F[0] - F[1]))
-    y = model.pack(R=np.eye(3), S=np.eye(3), a=a, p=np.zeros(3), L=[0, 0, (Pl + Mn) / 2], C=[0, 0, (Pl - Mn) / 2])
+    h = 0.01 (checked when written): a nonlinear problem far from the chart's singular set."""
+    model, y, _ = harmonic_polytrope_equilibrium(a, k, gamma)
     return model, y
 
 

@@ -53,6 +53,7 @@ from liegauge import SO3
 from liegauge._chart import ChartGuard
 from liegauge.kernels import kernels_for
 from numba import njit
+from validation.cases import harmonic_polytrope_equilibrium, harmonic_polytrope_problem
 
 COMMAND = "python -m validation.benchmarks.run"
 
@@ -263,19 +264,10 @@ def fused_riemann_strang(y0, m, k_trap, kappa, gamma, h, n):
 
 def riemann_polytrope_system(a=(1.4, 1.0, 0.6), k=1.0, gamma=5 / 3):
     """Riemann ellipsoid in a harmonic trap with polytropic pressure, V = (k/2) Σ a² + κ (a1a2a3)^(1−γ),
-    near a rotating triaxial equilibrium (tests/integrators/test_compiled.py: L, C along axis 3 with ∂H/∂a = 0;
-    κ from k a_3² = (γ−1) U), perturbed by a few per cent: all gaps |a_i − a_j| stay > 0.2."""
-    a = np.asarray(a, dtype=float)
-    kappa = k * a[2] ** 2 * np.prod(a) ** (gamma - 1) / (gamma - 1)
-    model = lg.RiemannEllipsoid(potential=lg.potentials.Harmonic(k) + lg.potentials.Polytrope(kappa, gamma))
-    F = model.dV(a)
-    s, d = a[0] + a[1], a[0] - a[1]
-    Pl = np.sqrt(model.m * s**3 * (F[0] + F[1]))
-    Mn = np.sqrt(model.m * d**3 * (F[0] - F[1]))
-    eq = model.pack(R=np.eye(3), S=np.eye(3), a=a, p=np.zeros(3), L=[0, 0, (Pl + Mn) / 2], C=[0, 0, (Pl - Mn) / 2])
-    y0 = model.state(a=a + [0.03, -0.02, 0.01], omega=model.omega(eq) + [0.02, -0.01, 0.03],
-                     lam=model.lam(eq) + [-0.01, 0.02, 0.01], adot=(0.01, 0.02, -0.01))
-    return model, y0, (k, kappa, gamma)
+    near a rotating triaxial equilibrium, perturbed by a few per cent (all gaps |a_i − a_j| stay
+    > 0.2): ``validation.cases.harmonic_polytrope_problem``; returns (model, y0, (k, κ, γ))."""
+    model, y0 = harmonic_polytrope_problem(a, k, gamma)
+    return model, y0, (k, harmonic_polytrope_equilibrium(a, k, gamma)[2], gamma)
 
 
 def rigid_rhs_numpy(inertia):
