@@ -238,8 +238,10 @@ def test_kernels_only_for_compiled_potentials_and_exact_classes():
     model = make_model("geodesic", TRAP)
     assert model.kernels.name == "ConstrainedRiemannEllipsoid"
     assert incompressible().kernels.name == "IncompressibleRiemannEllipsoid"
-    assert make_model("geodesic", harmonic_custom()).kernels is None
-    assert incompressible(harmonic_custom()).kernels is None
+    with pytest.warns(lg.kernels.SlowPathWarning, match=r"Custom\('custom'\) is pure Python"):
+        assert make_model("geodesic", harmonic_custom()).kernels is None
+    with pytest.warns(lg.kernels.SlowPathWarning, match=r"Custom\('custom'\) is pure Python"):
+        assert incompressible(harmonic_custom()).kernels is None
 
     class MyEllipsoid(ConstrainedRiemannEllipsoid):  # no physics changed: the same kernels
         pass
@@ -374,7 +376,8 @@ def test_uncompiled_potential_takes_numpy_gradient_only():
     # the V kick is projected: the volume rate Σ ȧ/a stays 0 to a few ulps of its terms (|ȧ/a| ≲ 0.5;
     # the unprojected kick −τ∇V = −0.1 τ a would give Σ ȧ/a = −0.1 τ · 3/m = −0.75)
     assert abs(custom.constraint_residual(custom.subflows["V"](y0, 0.5))[1]) <= 1e-15
-    a_sol = integrators.solve(custom, y0, 20.0, h=0.02, method="Strang", save_every=100)
+    with pytest.warns(lg.kernels.SlowPathWarning, match="runs the generic numpy path"):  # and says so
+        a_sol = integrators.solve(custom, y0, 20.0, h=0.02, method="Strang", save_every=100)
     b_sol = integrators.solve(compiled, y0, 20.0, h=0.02, method="Strang", save_every=100)
     assert "fast_path" not in a_sol.stats and "fast_path" in b_sol.stats
     assert np.max(np.abs(a_sol.states - b_sol.states)) <= 2e-12 * np.max(np.abs(b_sol.states))
