@@ -113,6 +113,13 @@ def _neg_cross(w, v):
 def heyoka_rigid(body, y0, tol):
     import heyoka as hy
 
+    return hy.taylor_adaptive(heyoka_rigid_system(body), np.array(y0, dtype=float), tol=tol)
+
+
+def heyoka_rigid_system(body):
+    """The rigid body's chart equations Ṙ = hat(ω) R, L̇ = −ω × L as heyoka (variable, rhs) pairs."""
+    import heyoka as hy
+
     R = hy.make_vars(*[f"R{i}{j}" for i in range(3) for j in range(3)])
     L = hy.make_vars("L1", "L2", "L3")
     w = [L[k] / float(body.inertia[k]) for k in range(3)]
@@ -120,7 +127,7 @@ def heyoka_rigid(body, y0, tol):
     dR = _hat_times(w, Rm)
     eqs = [(Rm[i][j], dR[i][j]) for i in range(3) for j in range(3)]
     eqs += list(zip(L, _neg_cross(w, L)))
-    return hy.taylor_adaptive(eqs, np.array(y0, dtype=float), tol=tol)
+    return eqs
 
 
 def heyoka_euler(body, L0, tol):
