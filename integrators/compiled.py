@@ -1072,6 +1072,16 @@ def solve_fast_path(problem):
     out, fail, code, last, _gp, ginfo, jf = execute(
         kern, walk, mi, mf, Y, grid, n_done, n_out, every, grid.save0, n_done == grid.total,
         mergeable and not guarded, guard, None, True, None, None if watch is None else watch.eref, plan=plan)
+    if jf > 0 and np.any(code[fail == jf] == ENERGY):
+        # the bound is checked every ENERGY_CHECK_EVERY steps: the steps up to the failed check are
+        # run again with a check after each, and the run ends before the first step past the bound
+        # (as solver._first_step_past_the_bound does on the numpy path)
+        each = guard.copy()
+        each[4] = 1.0
+        again = execute(kern, walk, mi, mf, Y, grid, jf, grid.n_saved(jf), every, grid.save0, jf == grid.total,
+                        False, each, None, True, None, watch.eref, plan=plan)
+        if 0 < again[-1] <= jf:
+            out, fail, code, last, _gp, ginfo, jf = again
     if jf < 0:
         done, n_keep, Y_end = n_done, n_out, last  # n_done == grid.total: solve() runs no grid over budget
         status = Status.SUCCESS
@@ -1190,7 +1200,8 @@ def _failed_step(model, stepper, run, member, Y_good, done, t, hk, watch=None, t
                     status = Status.DIVERGED
                     message = (f"diverged: the state became NaN or inf in step {done + 1} (t = {t:.10g} -> "
                                f"{t + hk:.10g}, h = {hk:g})")
-                elif watch is not None and watch.due(done + 1, total):
+                elif watch is not None and (watch.due(done + 1, total) or run.code[member] == ENERGY):
+                    # (an energy failure is located to its step by a re-run checking every step)
                     message = watch.check(y_try, done + 1, t, hk)
                     if message:
                         status = Status.DIVERGED

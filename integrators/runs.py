@@ -105,6 +105,9 @@ def finish(problem, stepper, ts, Ys, status, message, steps, rejected, t_final, 
     stats = {"steps": steps, "rejected": rejected, "wall_time": 0.0, "method": meth.name}
     if problem["h"] is not None and not meth.adaptive:
         stats["h"] = problem["h"]
+        grid = problem.get("grid")
+        if grid is not None and short_last_step(grid):  # h longer than the span, or not dividing it
+            stats["h_last"] = float(grid.st_hl[-1])
     if extra:
         stats.update(extra)
     return Solution(

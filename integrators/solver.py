@@ -617,6 +617,7 @@ def _run_fixed_loop(problem):
     every = grid.save_every if grid.save_at is None else 0
     step = stepper.step
     g = 0  # steps taken
+    y_ok, g_ok = y, 0  # the last state the energy bound checked (or y0): where a failure is looked for
     for a, n, hl, flag in zip(grid.a.tolist(), grid.st_n.tolist(), grid.st_hl.tolist(), grid.st_save.tolist()):
         for k in range(n):
             t, hk = a + k * h, (h if k < n - 1 else hl)
@@ -633,8 +634,14 @@ def _run_fixed_loop(problem):
                     break
                 msg = watch.check(y_new, g + 1, t, hk) if watch is not None and watch.due(g + 1, total) else None
                 if msg:
-                    status, message = Status.DIVERGED, msg
+                    # the bound is checked every watch.every steps: find the first step past it by
+                    # re-taking the steps since the last check, each checked (the same arithmetic)
+                    y, g, message = _first_step_past_the_bound(grid, step, watch, y_ok, g_ok, g + 1, msg)
+                    status = Status.DIVERGED
+                    i = grid.n_saved(g)
                     break
+                if watch is not None and watch.due(g + 1, total):
+                    y_ok, g_ok = y_new, g + 1
             except RUN_ERRORS as exc:
                 status = status_of(exc)
                 message = (
@@ -652,6 +659,23 @@ def _run_fixed_loop(problem):
     if status is Status.SUCCESS:
         message = f"reached t_end = {problem['t_end']:g} in {g} steps of h = {h:g}" + short_last_step(grid)
     return finish(problem, stepper, grid.saved_times(g), Y[:i], status, message, g, 0, grid.time(g), y)
+
+
+def _first_step_past_the_bound(grid, step, watch, y_ok, g_ok, g_bad, msg):
+    """(state, steps taken, message) of a run whose energy check after step ``g_bad`` failed: the
+    bound is checked every ``watch.every`` steps, so steps g_ok+1 .. g_bad are re-taken from
+    ``y_ok`` (the state the last check passed, after step g_ok) with a check after each, and the
+    run ends before the first step past the bound, with that step's message.  The re-take repeats
+    the same arithmetic, so it fails at g_bad at the latest (``msg``)."""
+    y, g = y_ok, g_ok
+    while g < g_bad - 1:
+        t, hk = grid.step(g)
+        y_new = step(y, t, hk)
+        found = watch.check(y_new, g + 1, t, hk)
+        if found:
+            return y, g, found
+        y, g = y_new, g + 1
+    return y, g, msg
 
 
 def _run_adaptive(problem):

@@ -48,7 +48,8 @@ def _both(model, y, t_end, **kw):
 
 @pytest.mark.fault("solve", "README ellipsoid, `StormerVerlet` at h = 0.5 / 1 / 2 and `StormerVerletYoshida4` "
                    "at h = 1 (energy errors 94 / 1e88 / 1e124 that ended `success`)",
-                   "status `diverged`, step and time in the message, the same on the compiled and numpy paths")
+                   "status `diverged` at the first step past the bound (step and time in the message), `y_final` the "
+                   "last state within it, the same on the compiled and numpy paths")
 @pytest.mark.parametrize("method, h", [("StormerVerlet", 0.5), ("StormerVerlet", 1.0), ("StormerVerlet", 2.0),
                                        ("StormerVerletYoshida4", 1.0)])
 def test_stormer_verlet_blow_up_ends_diverged(readme, method, h):
@@ -61,8 +62,9 @@ def test_stormer_verlet_blow_up_ends_diverged(readme, method, h):
         m = STEP.search(sol.message)
         assert m and "the energy left the sane bound" in sol.message, sol.message
         step, t_from, t_to = int(m.group(1)), float(m.group(2)), float(m.group(3))
-        n = round(t_end / h)
-        assert step % ENERGY_CHECK_EVERY == 0 or step == n  # the checked steps
+        # the first step past the bound, though it is checked every ENERGY_CHECK_EVERY steps: the
+        # steps since the last check are re-taken, each checked; y_final, the state before, is within it
+        assert abs(float(model.energy(sol.y_final)) - float(model.energy(y))) <= ENERGY_BOUND * _scale(model, y)
         assert t_from == pytest.approx((step - 1) * h, rel=1e-12) and t_to == pytest.approx(step * h, rel=1e-12)
         # the steps before the failing one are kept
         assert sol.stats["steps"] == step - 1 and sol.t_final == pytest.approx((step - 1) * h, rel=1e-12)

@@ -460,10 +460,11 @@ def test_chart_guard_says_when_the_step_size_and_not_the_chart_is_the_limit():
 
 
 @pytest.mark.fault('solve', '`h = 5` over a span of 1',
-                   'one step of 1 taken; the message says `the last step shortened to 1`')
+                   'one step of 1 taken; the message says `the last step shortened to 1`, `stats["h_last"]` = 1')
 def test_a_step_longer_than_the_span_is_reported_as_taken(body, y_body):
     """h = 5 over a span of 1: one step of 1 is taken, and the message says so (both paths)."""
     for compiled in (True, False):
         sol = itg.solve(body, y_body, 1.0, h=5.0, method="Strang", compiled=compiled)
         assert sol.success and sol.stats["steps"] == 1 and sol.t[-1] == 1.0
         assert "the last step shortened to 1" in sol.message
+        assert sol.stats["h"] == 5.0 and sol.stats["h_last"] == 1.0  # asked for, and taken
