@@ -170,11 +170,12 @@ def short_last_step(grid):
 #: magnitude below it (the README ellipsoid with Störmer–Verlet: 4e-3 of the scale at h = 0.1), while
 #: the blow-ups of issue 11 reach 94 to 1e124 times it.
 ENERGY_BOUND = 1.0
-#: the energy is checked after every ENERGY_CHECK_EVERY-th step (accepted step, for the adaptive
-#: methods) and after the last one: often enough that a blow-up is caught within a few steps of
-#: its start (a NaN/inf is caught at the step itself), rarely enough that the compiled Strang step
-#: does not get measurably slower (one energy kernel per 16 steps; measured in the commit message).
-#: The numpy and compiled paths check at the same steps, so they report the same step.
+#: the energy is checked after every ENERGY_CHECK_EVERY-th fixed step and after the last one
+#: (the adaptive methods: after every accepted step, see energy_watch): rarely enough that the
+#: compiled Strang step does not get measurably slower (one energy kernel per 16 steps); when a
+#: check fails, the steps since the last one are re-taken, each checked, so the run still ends
+#: before the first step past the bound.  The numpy and compiled paths check at the same steps,
+#: so they report the same step.
 ENERGY_CHECK_EVERY = 16
 
 
@@ -213,6 +214,11 @@ class EnergyWatch:
         self.eref[:, 0] = E0.ravel()
         self.eref[:, 1] = allowed.ravel()
 
+    def cadence(self):
+        """How often the bound is checked, in words."""
+        one = self.unit[:-1] if self.unit.endswith("s") else self.unit
+        return f"after every {one}" if self.every == 1 else f"every {self.every} {self.unit}"
+
     def due(self, g, total):
         """Whether the state after step g (1-based) is checked (``total``: the run's last step, or None)."""
         return g % self.every == 0 or g == total
@@ -231,7 +237,7 @@ class EnergyWatch:
         return (
             f"diverged: the energy left the sane bound in step {g} (t = {t:.10g} -> {t + hk:.10g}, h = {hk:g}){who}: "
             f"|E − E0| = {d:.3g} > energy_bound · (T0 + |V0|) = {self.bound:g} · {sc:.3g} (E0 = {e0:.6g}; checked "
-            f"every {self.every} {self.unit}). The step is too large for this problem, or the problem itself blows up; "
+            f"{self.cadence()}). The step is too large for this problem, or the problem itself blows up; "
             "take a smaller h (or an adaptive method), or pass energy_bound=None to turn the check off"
         )
 
@@ -262,7 +268,11 @@ def energy_watch(model, stepper, y0, bound, adaptive=False):
         allowed = np.where(usable, bound * np.where(usable, scale, 0.0), np.inf)
         w = EnergyWatch(energy, np.where(usable, E0, 0.0), allowed, bound, scale)
     if adaptive:
+        # every accepted step: an adaptive run cannot re-take the steps since the last check (its
+        # steps depend on the controller's history), and one energy per accepted step is a few per
+        # cent of a step of 6-12 stages; so y_final is the last state within the bound
         w.unit = "accepted steps"
+        w.every = 1
     return w
 
 

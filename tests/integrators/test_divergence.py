@@ -126,16 +126,19 @@ def test_energy_bound_on_the_lie_group_walks(rotvib, method, h):
 
 
 @pytest.mark.fault("solve", "adaptive methods (RKMK45, DOP853, RK45) with rtol = atol = 1 on the README ellipsoid",
-                   "status `diverged` by the energy bound at a checked accepted step, the same step on both paths")
+                   "status `diverged` by the energy bound at the first accepted step past it (checked after every "
+                   "accepted step), `y_final` within it, the same step on both paths")
 @pytest.mark.parametrize("method", ["RKMK45", "DOP853", "RK45"])
 def test_energy_bound_on_the_adaptive_methods(readme, method):
     model, y = readme
     fast, slow = _both(model, y, 40.0, method=method, rtol=1.0, atol=1.0)
     for sol in (fast, slow):
         assert sol.status is Status.DIVERGED and "the energy left the sane bound" in sol.message, sol.message
-        assert "checked every 16 accepted steps" in sol.message
+        assert "checked after every accepted step" in sol.message
         step = int(STEP.search(sol.message).group(1))
-        assert step % ENERGY_CHECK_EVERY == 0 and sol.stats["steps"] == step - 1
+        assert sol.stats["steps"] == step - 1
+        # the state kept is the last one the bound passed (a blow-up is not saved as "last good")
+        assert abs(float(model.energy(sol.y_final)) - float(model.energy(y))) <= ENERGY_BOUND * _scale(model, y)
     assert fast.stats["steps"] == slow.stats["steps"]
 
 
