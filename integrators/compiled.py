@@ -8,7 +8,7 @@ kernels (``liegauge.kernels.kernels_for(model)``) come in as a namespace with
 * ``exp_act(u, y, out)``              ``exp(u)·y`` (``out`` may be ``y``);
 * ``stage_act(u, y, out)`` (optional) ``exp(u)·y`` on the blocks ``generator`` reads;
 * ``dexpinv(u, v, order, out)``       dexpinv truncated at ``order`` (0: closed form);
-* ``chart_monitor(y, params)`` -> (gap, rate) and ``has_chart_monitor``: what the chart guard tests;
+* ``chart_monitor(y, params)`` -> (gap, rate²) and ``has_chart_monitor``: what the chart guard tests;
 * ``n_state``, ``dim``, ``parts`` (sub-flow names in part-index order) and ``params``.
 
 The executors are the same algorithms as the numpy ones in this package — a splitting plan
@@ -38,6 +38,7 @@ are NaN and the states saved before are kept (``solve`` turns this into ``status
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 import types
 from dataclasses import dataclass
@@ -637,14 +638,15 @@ def _chart_check_template(y, params, h, prev, guard, ginfo, b):
     guard = (on, MIN_GAP, MAX_ROTATION_PER_STEP, MAX_GAP_CLOSING_PER_STEP); prev < 0: no previous
     gap yet.  Returns (code, new prev); on a refusal ginfo[b] = (gap, prev, rate).
     """
-    gap, rate = _MONITOR(y, params)
+    gap, rate2 = _MONITOR(y, params)  # the rate squared: no square root on the path of every step
     if not np.isfinite(gap):
         return 0, prev  # the NaN check reports it (and, as in ChartGuard, prev is not updated)
-    bad = gap < guard[1] or rate * h > guard[2] or (prev >= 0.0 and prev - gap > guard[3] * gap)
+    lim = guard[2] / h  # rate·h > MAX_ROT ⇔ rate² > (MAX_ROT/h)² for h > 0
+    bad = gap < guard[1] or rate2 > lim * lim or (prev >= 0.0 and prev - gap > guard[3] * gap)
     if bad:
         ginfo[b, 0] = gap
         ginfo[b, 1] = prev
-        ginfo[b, 2] = rate
+        ginfo[b, 2] = math.sqrt(rate2)
         return 2, gap
     return 0, gap
 

@@ -536,9 +536,10 @@ def chart_gaps(a):
 
 @_jit
 def riemann_chart_monitor(y, params):
-    """(gap, rate) for the chart-singularity guard of ``integrators.solver.ChartGuard``:
-    gap = ``chart_gap`` (``RiemannEllipsoid.min_gap``) and rate = max(|ω|, |λ|),
-    the norms of the SO(3) blocks of ``generator`` (the gauge rotation rates)."""
+    """(gap, rate²) for the chart-singularity guard of ``integrators.solver.ChartGuard``:
+    gap = ``chart_gap`` (``RiemannEllipsoid.min_gap``) and rate² = max(|ω|², |λ|²), the squared
+    norms of the SO(3) blocks of ``generator`` (the gauge rotation rates; squared, so that the
+    guard's test of every step takes no square root)."""
     gap = chart_gap(y[18], y[19], y[20])
     m = params[0]
     w2 = 0.0
@@ -554,12 +555,12 @@ def riemann_chart_monitor(y, params):
         lm = 0.5 * (sig - dlt)
         w2 += w * w
         l2 += lm * lm
-    return gap, math.sqrt(max(w2, l2))
+    return gap, max(w2, l2)
 
 
 @_jit
 def no_chart_monitor(y, params):
-    """Models without the a_i = a_j chart singularity: never singular (gap = inf, rate = 0)."""
+    """Models without the a_i = a_j chart singularity: never singular (gap = inf, rate² = 0)."""
     return math.inf, 0.0
 
 
