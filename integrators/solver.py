@@ -17,6 +17,7 @@ from ._base import Method, MethodNotApplicable
 from .cartesian import CartesianSplitting
 from .classical import ClassicalRK, ScipyMethod
 from .exact import ExactMethod, run_exact
+from .references import REFERENCES
 from .lie import CF4_STAGES, CF4_UPDATE, RKMK, AdaptiveRKMK, ExponentialProduct
 from . import compiled as _compiled
 from .runs import (ENERGY_BOUND, RUN_ERRORS, energy_watch, finish, initial_step, output_array, problem_energy_watch,
@@ -81,13 +82,20 @@ def method_table():
 
 
 def method_table_markdown() -> str:
-    """The documentation's method table (Markdown), generated from the registry so that it cannot
-    disagree with the code."""
-    lines = ["| method | order | kind | stages | adaptive | reference |", "|---|---|---|---|---|---|"]
-    for name, order, kind, stages, adaptive, ref in method_table():
-        order = "exact" if kind == "exact" else order
-        lines.append(f"| {name} | {order} | {kind} | {stages} | {'yes' if adaptive else 'no'} | {ref} |")
-    return "\n".join(lines)
+    """The documentation's method table (Markdown; the README's, ``validation.docs``), generated from
+    the registry so that it cannot disagree with the code: one row per method citing its reference
+    by key, then the cited references."""
+    rows = ["| method | kind | order | stages | adaptive | reference |", "|---|---|---|---|---|---|"]
+    keys = []
+    for m in METHODS.values():
+        key = getattr(m, "reference_key", "") or ""
+        if key and key not in keys:
+            keys.append(key)
+        order = "exact" if m.kind == "exact" else m.order
+        rows.append(f"| `{m.name}` | {m.kind} | {order} | {m.stages} | {'yes' if m.adaptive else 'no'} | [{key}] |")
+    rows.append("")
+    rows.extend(f"* [{k}] {REFERENCES[k]}" for k in keys)
+    return "\n".join(rows)
 
 
 def applicable_methods(model, y0):

@@ -16,21 +16,11 @@ README = pathlib.Path(__file__).resolve().parent.parent / "README.md"
 
 
 def method_table():
-    """Markdown: one row per registered method (citation by key), then the cited references."""
+    """Markdown: one row per registered method (citation by key), then the cited references
+    (``integrators.method_table_markdown``, the one generator of the table)."""
     import integrators
-    from integrators.references import REFERENCES
 
-    rows = ["| method | kind | order | stages | adaptive | reference |", "|---|---|---|---|---|---|"]
-    keys = []
-    for name, m in integrators.METHODS.items():
-        key = getattr(m, "reference_key", "") or ""
-        if key and key not in keys:
-            keys.append(key)
-        order = "exact" if m.kind == "exact" else m.order
-        rows.append(f"| `{name}` | {m.kind} | {order} | {m.stages} | {'yes' if m.adaptive else 'no'} | [{key}] |")
-    rows.append("")
-    rows.extend(f"* [{k}] {REFERENCES[k]}" for k in keys)
-    return "\n".join(rows)
+    return integrators.method_table_markdown()
 
 
 def render(text):
