@@ -603,6 +603,55 @@ def _drive_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, sav
         fail[b] = failed
         code[b] = status
         gprev[b] = prev
+    return _FINISH(mi, mf, y0, params, st_n, st_h, st_hl, st_save, save_every, save0, merge, fixup, out, fail,
+                   last, ginfo, eref)
+
+
+def _drive_lanes_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limit, save_every, save0, save_last,
+                          merge, guard, fixup, out, fail, code, last, gprev, ginfo, eref):
+    """``_drive_template`` for a splitting plan walked in lock-step (``_walk_splitting_lanes_template``):
+    the batch in tiles of ``_LANES`` members, the tiles in parallel; same arguments and results."""
+    nb, n = y0.shape
+    n_save = out.shape[0]
+    for t in prange((nb + _LANES - 1) // _LANES):
+        b0 = t * _LANES
+        T = np.zeros((_LANES, n))
+        live = np.zeros(_LANES, dtype=np.bool_)
+        isv = np.zeros(_LANES, dtype=np.int64)
+        fl = np.full(_LANES, -1, dtype=np.int64)
+        cd = np.zeros(_LANES, dtype=np.int64)
+        pv = np.full(_LANES, -1.0)
+        for w in range(min(_LANES, nb - b0)):
+            b = b0 + w
+            live[w] = True
+            pv[w] = gprev[b]
+            for q in range(n):
+                T[w, q] = y0[b, q]
+            if save0:
+                for q in range(n):
+                    out[0, b, q] = y0[b, q]
+                isv[w] = 1
+        _WALK_LANES(mi, mf, T, live, params, st_n, st_h, st_hl, st_save, 0, n_limit, save_every, save_last, True,
+                    merge, guard, out, isv, pv, ginfo, eref, b0, fl, cd)
+        for w in range(min(_LANES, nb - b0)):
+            b = b0 + w
+            for r in range(isv[w], n_save):
+                for q in range(n):
+                    out[r, b, q] = np.nan
+            for q in range(n):
+                last[b, q] = T[w, q]
+            fail[b] = fl[w]
+            code[b] = cd[w]
+            gprev[b] = pv[w]
+    return _FINISH(mi, mf, y0, params, st_n, st_h, st_hl, st_save, save_every, save0, merge, fixup, out, fail,
+                   last, ginfo, eref)
+
+
+def _finish_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, save_every, save0, merge, fixup, out, fail,
+                     last, ginfo, eref):
+    """The earliest failing step of the batch (−1: none); with ``fixup``, every member taken back
+    to the step before it (see ``_drive_template``), re-walked one member at a time."""
+    nb, n = y0.shape
     jf = -1
     for b in range(nb):
         if fail[b] >= 0 and (jf < 0 or fail[b] < jf):
@@ -662,6 +711,184 @@ def _energy_check_template(y, params, eref, ginfo, b):
     return False
 
 
+# Ensembles walk a splitting plan in lock-step: the members of a tile of ``_LANES`` rows advance
+# one sub-flow at a time (every lane through entry e, then every lane through entry e + 1), the
+# same kernel called on each row.  The lanes are independent chains of arithmetic, so the CPU
+# overlaps one member's sub-flow with the next one's (a single trajectory's step is one long
+# dependency chain); numba cannot vectorise across lanes (the sub-flows call scalar libm sin/cos,
+# no SVML with llvmlite's wheels), so the gain is instruction-level, not SIMD.  On one core
+# (validation/benchmarks/ensembles.py --per-step) the rigid body's member-step falls from 1.2x to
+# ~0.75x the single-trajectory step.  The walk is _walk_splitting_template's, with each member's
+# guard, NaN test, energy test and saves applied per lane; a failed lane drops out (live[w]) and
+# keeps the state at which it stopped, as a failed single walk does.
+def _walk_splitting_lanes_template(mi, mf, T, live, params, st_n, st_h, st_hl, st_save, g_from, g_to,
+                                   save_every, save_last, write, merge, guard, out, isave, prev, ginfo, eref, b0,
+                                   fail, code):
+    """Walk the plan over grid steps g_from+1 .. g_to for the tile T (lanes, n): row w is member
+    b0 + w, walked while live[w]; per lane, on return, fail[w]/code[w]/isave[w]/prev[w] are what
+    ``_walk_splitting_template`` returns for that member (fail −1: it did not fail)."""
+    m = mi.shape[0]
+    nw, n = T.shape
+    c_first = mf[0]
+    c_last = mf[m - 1]
+    s, k = _locate(st_n, g_from)
+    pending = 0.0  # the merged end sub-flow (see _walk_splitting_template): one for all lanes
+    g = g_from
+    nxt = (g_from // save_every + 1) * save_every if save_every > 0 else -1
+    every_e = int(guard[4])
+    echeck = every_e > 0
+    enext = (g_from // every_e + 1) * every_e if echeck else -1
+    alive = 0
+    for w in range(nw):
+        if live[w]:
+            alive += 1
+    while g < g_to and alive > 0:
+        k_last = st_n[s] - 1
+        h_s = st_h[s]
+        h_l = st_hl[s]
+        keep_end = write and st_save[s] != 0
+        h_after = _step_size(st_n, st_h, st_hl, s + 1, 0)
+        stop = min(k_last + 1, k + (g_to - g))
+        for kk in range(k, stop):
+            hk = h_s if kk < k_last else h_l
+            if guard[0] > 0.0:
+                for w in range(nw):
+                    if live[w]:
+                        st, pw = _chart_check(T[w], params, hk, prev[w], guard, ginfo, b0 + w)
+                        prev[w] = pw
+                        if st != 0:
+                            fail[w] = g + 1
+                            code[w] = st
+                            live[w] = False
+                            alive -= 1
+                if alive == 0:
+                    return
+            g += 1
+            save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
+            if g == nxt:
+                nxt += save_every
+            echk = echeck and (g == enext or g == g_to)
+            if g == enext:
+                enext += every_e
+            _LANES_HEAD(mi, mf, T, live, (c_first + pending) * hk, hk, params)
+            pending = 0.0
+            if m > 1:
+                h_next = h_s if kk + 1 < k_last else (h_l if kk + 1 == k_last else h_after)
+                if merge and not save and not echk and g < g_to and h_next == hk:
+                    pending = c_last
+                else:
+                    _LANES_LAST(mi, mf, T, live, c_last * hk, params)
+            for w in range(nw):
+                if live[w]:
+                    if not _finite(T[w]):
+                        fail[w] = g
+                        code[w] = 1
+                        live[w] = False
+                        alive -= 1
+                    elif echk and not _energy_check(T[w], params, eref, ginfo, b0 + w):
+                        fail[w] = g
+                        code[w] = 3
+                        live[w] = False
+                        alive -= 1
+                    elif save and isave[w] < out.shape[0]:
+                        for q in range(n):
+                            out[isave[w], b0 + w, q] = T[w, q]
+                        isave[w] += 1
+            if alive == 0:
+                return
+        s += 1
+        k = 0
+
+
+
+def _lanes_entry_template(p, T, live, tau, params):
+    """One plan entry (sub-flow ``p`` for time ``tau``) on every live lane of the tile (inlined
+    into the heads below at numba's IR level, so an unrolled head's ``p`` is a constant)."""
+    for w in range(_LANES):
+        if live[w]:
+            _SUBFLOW(p, T[w], tau, params)
+
+
+def _generic_lanes_head_template(mi, mf, T, live, tau0, hk, params):
+    _ENTRY(mi[0], T, live, tau0, params)
+    for e in range(1, mi.shape[0] - 1):
+        _ENTRY(mi[e], T, live, mf[e] * hk, params)
+
+
+def _generic_lanes_last_template(mi, mf, T, live, tau, params):
+    _ENTRY(mi[mi.shape[0] - 1], T, live, tau, params)
+
+
+def _unrolled_lanes_head_template(mi, mf, T, live, tau0, hk, params):
+    _ENTRY(_P0, T, live, tau0, params)
+    if _PLAN_M > 2:
+        _ENTRY(_P1, T, live, _C1 * hk, params)
+    if _PLAN_M > 3:
+        _ENTRY(_P2, T, live, _C2 * hk, params)
+    if _PLAN_M > 4:
+        _ENTRY(_P3, T, live, _C3 * hk, params)
+    if _PLAN_M > 5:
+        _ENTRY(_P4, T, live, _C4 * hk, params)
+    if _PLAN_M > 6:
+        _ENTRY(_P5, T, live, _C5 * hk, params)
+    if _PLAN_M > 7:
+        _ENTRY(_P6, T, live, _C6 * hk, params)
+    if _PLAN_M > 8:
+        _ENTRY(_P7, T, live, _C7 * hk, params)
+    if _PLAN_M > 9:
+        _ENTRY(_P8, T, live, _C8 * hk, params)
+    if _PLAN_M > 10:
+        _ENTRY(_P9, T, live, _C9 * hk, params)
+    if _PLAN_M > 11:
+        _ENTRY(_P10, T, live, _C10 * hk, params)
+    if _PLAN_M > 12:
+        _ENTRY(_P11, T, live, _C11 * hk, params)
+    if _PLAN_M > 13:
+        _ENTRY(_P12, T, live, _C12 * hk, params)
+    if _PLAN_M > 14:
+        _ENTRY(_P13, T, live, _C13 * hk, params)
+    if _PLAN_M > 15:
+        _ENTRY(_P14, T, live, _C14 * hk, params)
+    if _PLAN_M > 16:
+        _ENTRY(_P15, T, live, _C15 * hk, params)
+    if _PLAN_M > 17:
+        _ENTRY(_P16, T, live, _C16 * hk, params)
+    if _PLAN_M > 18:
+        _ENTRY(_P17, T, live, _C17 * hk, params)
+    if _PLAN_M > 19:
+        _ENTRY(_P18, T, live, _C18 * hk, params)
+    if _PLAN_M > 20:
+        _ENTRY(_P19, T, live, _C19 * hk, params)
+    if _PLAN_M > 21:
+        _ENTRY(_P20, T, live, _C20 * hk, params)
+    if _PLAN_M > 22:
+        _ENTRY(_P21, T, live, _C21 * hk, params)
+    if _PLAN_M > 23:
+        _ENTRY(_P22, T, live, _C22 * hk, params)
+
+
+def _unrolled_lanes_last_template(mi, mf, T, live, tau, params):
+    _ENTRY(_PLAST, T, live, tau, params)
+
+
+_LANES = 1  # bound per kernel set: the rows of an ensemble tile (lanes_for)
+_ENTRY = _LANES_HEAD = _LANES_LAST = _WALK_LANES = _FINISH = None
+
+
+_LANE_HEADS = (_generic_lanes_head_template, _generic_lanes_last_template, _unrolled_lanes_head_template,
+               _unrolled_lanes_last_template)
+
+#: sub-flow calls (members × steps × plan entries) from which an ensemble's launch gets the
+#: unrolled copy of its plan: about a second of work or more, against a few seconds of compiling
+#: (once per machine: numba's disk cache keeps it)
+ENSEMBLE_UNROLL_WORK = 2 * 10**7
+
+
+def lanes_for(kern):
+    """The rows of an ensemble tile for the kernel set ``kern`` (see ``_walk_splitting_lanes_template``)."""
+    return 8 if kern.n_state <= 16 else 1
+
+
 _WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
           "expprod": _walk_expprod_template, "rk": _walk_rk_template}
 
@@ -684,14 +911,30 @@ def _specialise(template, kern, parallel=False, walk=None, plan=None):
     if template not in (_chart_check_template, _energy_check_template):
         binds["_chart_check"] = _specialise(_chart_check_template, kern)
         binds["_energy_check"] = _specialise(_energy_check_template, kern)
+    binds["_LANES"] = lanes_for(kern)
+    lanes = template is _drive_lanes_template
     if walk is not None:
-        binds["_WALK"] = _specialise(_WALKS[walk], kern, plan=plan if walk == "splitting" else None)
+        binds["_WALK"] = _specialise(_WALKS[walk], kern, plan=plan if walk == "splitting" and not lanes else None)
+        # the end of a run (earliest failure, fix-up re-walk): the walk bound above, or for a tiled
+        # ensemble the generic one-member walk (a re-walk after a failure does not need the unrolled copy)
+        if template in (_drive_template, _drive_lanes_template):
+            binds["_FINISH"] = _specialise(_finish_template, kern, parallel, walk, None if lanes else plan)
+    if lanes:
+        binds["_WALK_LANES"] = _specialise(_walk_splitting_lanes_template, kern, plan=plan)
     if template is _walk_splitting_template:
         head, last = ((_unrolled_head_template, _unrolled_last_template) if plan is not None
                       else (_generic_head_template, _generic_last_template))
         binds["_PLAN_HEAD"] = _specialise(head, kern, plan=plan)
         binds["_PLAN_LAST"] = _specialise(last, kern, plan=plan)
-    if template in (_unrolled_head_template, _unrolled_last_template):
+    if template is _walk_splitting_lanes_template:
+        head, last = ((_unrolled_lanes_head_template, _unrolled_lanes_last_template) if plan is not None
+                      else (_generic_lanes_head_template, _generic_lanes_last_template))
+        binds["_LANES_HEAD"] = _specialise(head, kern, plan=plan)
+        binds["_LANES_LAST"] = _specialise(last, kern, plan=plan)
+    if template in _LANE_HEADS:
+        binds["_ENTRY"] = _specialise(_lanes_entry_template, kern)
+    if template in (_unrolled_head_template, _unrolled_last_template, _unrolled_lanes_head_template,
+                    _unrolled_lanes_last_template):
         parts, fracs = plan
         binds.update(_PLAN_M=len(parts), _PLAST=int(parts[-1]))
         for e, (p_, c_) in enumerate(zip(parts, fracs)):
@@ -709,10 +952,12 @@ def _specialise(template, kern, parallel=False, walk=None, plan=None):
     # kernel sets recompiled with a user's functions (numba Custom potentials) are never cached on
     # disk: their names are not keys of the user's code, and another process could load them
     cache = bool(getattr(kern, "cacheable", True))
+    # the lane entry is inlined at numba's IR level into the heads (its part index a constant there)
+    opts = dict(inline="always") if template is _lanes_entry_template else {}
     try:
-        ex = njit(parallel=parallel, error_model="numpy", cache=cache)(fn)
+        ex = njit(parallel=parallel, error_model="numpy", cache=cache, **opts)(fn)
     except Exception:  # pragma: no cover - an unwritable cache directory only costs compile time
-        ex = njit(parallel=parallel, error_model="numpy")(fn)
+        ex = njit(parallel=parallel, error_model="numpy", **opts)(fn)
     _EXECUTORS[key] = ex
     return ex
 
@@ -730,7 +975,9 @@ def executor(kern, walk, parallel, plan=None):
     hit = _BY_SET.get((id(kset), walk, parallel, plan))
     if hit is not None and hit[0] is kset:
         return hit[1]
-    ex = _specialise(_drive_template, kset, parallel, walk, plan)
+    # an ensemble walks a splitting plan in lock-step tiles (_walk_splitting_lanes_template)
+    template = _drive_lanes_template if parallel and walk == "splitting" and lanes_for(kset) > 1 else _drive_template
+    ex = _specialise(template, kset, parallel, walk, plan)
     _BY_SET[(id(kset), walk, parallel, plan)] = (kset, ex)
     return ex
 
@@ -770,12 +1017,12 @@ def execute(kern, walk, mi, mf, y0, grid, n_limit, n_out, save_every, save0, sav
     (out, fail, code, last, gprev, ginfo) and the earliest failing step; see ``_drive_template``."""
     nb, n = y0.shape
     parallel = nb > 1
-    # a single trajectory runs the unrolled copy of a short plan; an ensemble (≥ µs per member
-    # between launches, and one more compilation per plan avoided) walks the plan arrays
-    if parallel:
-        plan = None
-    elif plan is _UNSET:
+    # a single trajectory runs the unrolled copy of a short plan; so does an ensemble whose run
+    # is long enough to pay for one more compilation (ENSEMBLE_UNROLL_WORK), others walk the plan arrays
+    if plan is _UNSET:
         plan = plan_key(walk, mi, mf)
+    if parallel and nb * n_limit * mi.shape[0] < ENSEMBLE_UNROLL_WORK:
+        plan = None
     ex = executor(kern, walk, parallel, plan)
     out = R.output_array((n_out, nb, n))
     ints = np.empty((2, nb), dtype=np.int64)
@@ -1105,7 +1352,8 @@ def solve_fast_path(problem):
         run = CompiledRun(None, None, fail, code, last, None, ginfo)
         status, message = _failed_step(model, stepper, run, member, last.reshape(batch + (n_state,)), done, t, hk,
                                        watch, grid.total)
-        message += who
+        if "ensemble member" not in message:  # the energy watch's words already name the member
+            message += who
     states = out[:n_keep].reshape((n_keep,) + batch + (n_state,))
     sol = R.finish(problem, stepper, grid.saved_times(done), states, status, message, done, 0, grid.time(done),
                     Y_end.reshape(batch + (n_state,)))

@@ -16,10 +16,12 @@ contenders do not reach the same accuracy.
 
 ``--per-step`` measures instead what limits a vectorised ensemble on one core (issue 12's target:
 per trajectory-step cost ≤ 1/3 of the single-trajectory compiled step), interleaved in one run:
-the single-trajectory compiled Strang step; the compiled ensemble walk (array of structures, one
-trajectory after the other) on one thread; a structure-of-arrays lock-step walk (every member
-advanced by one sub-flow at a time in an inner loop over members, calling the *same* kernel,
-``kern.subflow``, on a column view) on one thread; and the cost of the sin/cos pairs a Strang
+the single-trajectory compiled Strang step; solve()'s compiled ensemble walk on one thread —
+lock-step tiles (``integrators.compiled.lanes_for``: 8 members of the rigid body advanced one
+sub-flow at a time, each with the same kernel, ``kern.subflow``; the ellipsoids' larger states one
+member at a time), on the plan arrays (a short run) and on the unrolled plan (a run longer than
+``ENSEMBLE_UNROLL_WORK``); the benchmark's earlier prototype, a structure-of-arrays lock-step walk
+(the same kernel on column views of the whole ensemble); and the cost of the sin/cos pairs a Strang
 step needs (one pair per rotation of the merged plan), with numba's scalar libm calls, against
 the same loop with sin/cos replaced by a polynomial (what a loop costs when LLVM vectorises it).
 numba vectorises ``math.sin``/``math.cos`` only through Intel's SVML, which needs an
@@ -101,6 +103,16 @@ def per_step(members=10_000, steps=200, repeats=5, h=0.01, system="rigid"):
     params = np.ascontiguousarray(kern.params, dtype=np.float64)
     walk = _soa_walk_factory(kern)
     single_steps = steps * members  # each timed task does about as much work (≥ 0.2 s at the defaults)
+    w = C.lanes_for(kern)
+    lanes = f"lock-step tiles of {w}" if w > 1 else "one member at a time"
+
+    def _unroll(on, fn):
+        keep = C.ENSEMBLE_UNROLL_WORK
+        C.ENSEMBLE_UNROLL_WORK = 0 if on else 10**18
+        try:
+            return fn()
+        finally:
+            C.ENSEMBLE_UNROLL_WORK = keep
     x = np.random.default_rng(1).uniform(-1.0, 1.0, members * rotations)
     numba.set_num_threads(1)
     try:
@@ -108,10 +120,15 @@ def per_step(members=10_000, steps=200, repeats=5, h=0.01, system="rigid"):
             "single trajectory, compiled Strang (ns per step)":
                 (lambda: C.run_splitting(kern, parts, coeffs, y0, h, single_steps, save_every=single_steps),
                  single_steps),
-            "ensemble, array of structures, 1 thread (ns per member-step)":
-                (lambda: C.run_splitting(kern, parts, coeffs, Y, h, steps, save_every=steps, n_threads=1),
-                 steps * members),
-            "ensemble, structure of arrays, lock-step, 1 thread (ns per member-step)":
+            # solve()'s ensemble path: lock-step tiles for small states (C.lanes_for), the plan
+            # arrays for a short run, the unrolled plan for a long one (C.ENSEMBLE_UNROLL_WORK)
+            f"ensemble, compiled ({lanes}), plan arrays, 1 thread (ns per member-step)":
+                (lambda: _unroll(False, lambda: C.run_splitting(kern, parts, coeffs, Y, h, steps, save_every=steps,
+                                                                n_threads=1)), steps * members),
+            f"ensemble, compiled ({lanes}), unrolled plan, 1 thread (ns per member-step)":
+                (lambda: _unroll(True, lambda: C.run_splitting(kern, parts, coeffs, Y, h, steps, save_every=steps,
+                                                               n_threads=1)), steps * members),
+            "prototype: structure of arrays (column views), lock-step, 1 thread (ns per member-step)":
                 (lambda: walk(parts, coeffs, np.ascontiguousarray(Y.T), h, steps, params), steps * members),
             f"{rotations} sin/cos pairs, numba scalar libm (ns per member-step)":
                 (lambda: [_sincos_libm(x) for _ in range(steps)], steps * members),
