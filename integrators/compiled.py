@@ -239,8 +239,9 @@ def _walk_splitting_template(mi, mf, y, params, st_n, st_h, st_hl, st_save, g_fr
 # numba freezes them, each sub-flow call is inlined with its branch resolved, and the state
 # stays in registers across the sub-flows — the Riemann-ellipsoid Strang step drops from ~1.7x
 # to ~1.15x a hand-fused kernel of the same step (validation/benchmarks/run.py).  Longer plans
-# (the high-order compositions) and ensembles walk the arrays: their copies would cost seconds
-# of compilation each, for a dispatch that is a small fraction of their step.
+# (the high-order compositions) walk the arrays: their copies would cost seconds of compilation
+# each, for a dispatch that is a small fraction of their step; so do ensembles, unless the run is
+# long enough to pay for one more copy (``ENSEMBLE_UNROLL_WORK``; the lanes' copies below).
 def _generic_head_template(mi, mf, y, tau0, hk, params):
     _SUBFLOW(mi[0], y, tau0, params)
     for e in range(1, mi.shape[0] - 1):

@@ -1,8 +1,9 @@
-"""An ensemble of free rigid bodies: liegauge's compiled Strang against heyoka's ensemble mode,
-scalar and batch (SIMD) integrators, on the same ensemble (issue 12, "Ensembles that use the
-vector units").
+"""An ensemble of free rigid bodies (or of harmonic Riemann ellipsoids): liegauge's compiled Strang
+against heyoka's ensemble mode, scalar and batch (SIMD) integrators, on the same ensemble (issue 12,
+"Ensembles that use the vector units").
 
     python -m validation.benchmarks.ensembles [--members 10000] [--t-end 10] [--repeats 3]
+    python -m validation.benchmarks.ensembles --system riemann --members 1000 --h 0.001 --t-end 10
 
 The ensemble is the benchmark's (``validation.benchmarks.run.ensemble``: the rigid body of SPEC §6
 with random frames and L perturbed by 1e-3).  Every contender advances all members from t = 0 to
@@ -39,9 +40,21 @@ import numba
 import numpy as np
 
 import integrators as itg
-from validation.benchmarks.run import ensemble, heyoka_rigid_system, riemann_system, rigid_system
+from validation.benchmarks.run import (ensemble, heyoka_riemann_harmonic_system, heyoka_rigid_system, riemann_system,
+                                       rigid_system)
 
 COMMAND = "python -m validation.benchmarks.ensembles"
+
+
+def ellipsoid_system():
+    """The harmonic Riemann ellipsoid of the ensemble comparison with heyoka: a state whose ensemble
+    (random frames, L and C perturbed by 1e-3) stays off the chart's singular set a_i = a_j over
+    t = 10 (closest relative gap 0.009 in 256 members; ``riemann_system``'s state, timed per step
+    elsewhere, comes within 0.011 alone and sends members of an ensemble into the chart guard)."""
+    import liegauge as lg
+
+    model = lg.RiemannEllipsoid(potential=lg.potentials.Harmonic(k=1.0), mass=1.0, radius=1.0)
+    return model, model.state(a=(1.5, 1.0, 0.6), omega=(0.2, -0.1, 0.3), lam=(0.05, 0.2, -0.1), adot=(0.0, 0.0, 0.0))
 
 
 def _soa_walk_factory(kern):
@@ -158,7 +171,8 @@ def main(argv=None):
     ap.add_argument("--h", type=float, default=0.01, help="Strang's step (default 0.01)")
     ap.add_argument("--tols", default="1e-6,1e-10", help="heyoka tolerances (comma-separated)")
     ap.add_argument("--per-step", action="store_true", help="one-core costs per trajectory-step (see above)")
-    ap.add_argument("--system", default="rigid", choices=("rigid", "riemann"), help="for --per-step")
+    ap.add_argument("--system", default="rigid", choices=("rigid", "riemann"),
+                    help="rigid bodies or harmonic Riemann ellipsoids (validation.benchmarks.run's systems)")
     args = ap.parse_args(argv)
     if args.per_step:
         res = per_step(members=args.members, repeats=max(args.repeats, 5), h=args.h, system=args.system)
@@ -169,11 +183,12 @@ def main(argv=None):
             print(f"{k:<76} {v:8.1f} ns   {v / single:5.2f}× the single-trajectory step")
         print("# target (issue 12): ensemble per member-step <= 1/3 of the single-trajectory step")
         return
-    body, y0 = rigid_system()
+    rigid = args.system == "rigid"
+    body, y0 = rigid_system() if rigid else ellipsoid_system()
     Y = ensemble(body, y0, args.members, np.random.default_rng(0))
     T, n = args.t_end, args.members
     E0 = body.energy(Y)
-    eqs = heyoka_rigid_system(body)
+    eqs = heyoka_rigid_system(body) if rigid else heyoka_riemann_harmonic_system(body)
     simd = hy.recommended_simd_size()
 
     def rel_energy_error(Yend):
@@ -181,6 +196,8 @@ def main(argv=None):
 
     def strang():
         sol = itg.solve(body, Y, T, h=args.h, method="Strang", save_every=10**9)
+        if sol.status != "success":  # a benchmark of a run that stopped early would compare nothing
+            raise RuntimeError(f"the Strang ensemble run did not reach t_end: {sol.message}")
         return sol.y_final
 
     contenders = [(f"liegauge Strang h = {args.h:g}, {numba.get_num_threads()} threads", strang)]
@@ -218,7 +235,9 @@ def main(argv=None):
             t0 = time.perf_counter()
             results[name] = fn()
             samples[name].append(time.perf_counter() - t0)
-    print(f"# {COMMAND} --members {n} --t-end {T:g} --repeats {args.repeats}: {n} rigid bodies to t = {T:g}")
+    what = "rigid bodies" if rigid else "harmonic Riemann ellipsoids"
+    print(f"# {COMMAND} --system {args.system} --members {n} --t-end {T:g} --h {args.h:g} --repeats {args.repeats}: "
+          f"{n} {what} to t = {T:g}")
     print(f"{'contender':<52} {'wall':>9} {'per member·unit t':>18} {'max rel. energy error':>22}")
     for name, _ in contenders:
         w = statistics.median(samples[name])

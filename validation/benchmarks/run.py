@@ -140,7 +140,14 @@ def heyoka_euler(body, L0, tol):
 
 
 def heyoka_riemann_harmonic(model, y0, tol):
-    """The chart ODE of ``RiemannEllipsoid.rhs`` with V = (k/2) Σ a², as heyoka expressions."""
+    """heyoka's integrator of :func:`heyoka_riemann_harmonic_system` from ``y0``."""
+    import heyoka as hy
+
+    return hy.taylor_adaptive(heyoka_riemann_harmonic_system(model), np.array(y0, dtype=float), tol=tol)
+
+
+def heyoka_riemann_harmonic_system(model):
+    """The chart ODE of ``RiemannEllipsoid.rhs`` with V = (k/2) Σ a², as heyoka (variable, rhs) pairs."""
     import heyoka as hy
 
     R = hy.make_vars(*[f"R{i}{j}" for i in range(3) for j in range(3)])
@@ -167,7 +174,7 @@ def heyoka_riemann_harmonic(model, y0, tol):
     eqs += [(Sm[i][j], dS[i][j]) for i in range(3) for j in range(3)]
     eqs += [(a[q], p[q] / m) for q in range(3)] + [(p[q], -g[q]) for q in range(3)]
     eqs += list(zip(L, _neg_cross(w, L))) + list(zip(Cv, _neg_cross(lam, Cv)))
-    return hy.taylor_adaptive(eqs, np.array(y0, dtype=float), tol=tol)
+    return eqs
 
 
 # -- minimal fused kernels: the floor a solve() of the same step is compared with (issue 10) -----------
