@@ -111,6 +111,16 @@ REFERENCES: dict[str, str] = {
         "E. Hairer, C. Lubich, G. Wanner, Geometric numerical integration illustrated by the "
         "Störmer-Verlet method, Acta Numerica 12 (2003) 399-450."
     ),
+    "BlanesCasasRos1999": (
+        "S. Blanes, F. Casas, J. Ros, Symplectic integration with processing: a general study, "
+        "SIAM J. Sci. Comput. 21 (1999) 711-727 (processed methods pi K pi^-1: the kernel K needs only "
+        "its effective order; the Runge-Kutta-Nystrom case)."
+    ),
+    "BlanesCasasEscorihuela2024": (
+        "S. Blanes, F. Casas, A. Escorihuela-Tomàs, Families of efficient low order processed composition "
+        "methods, arXiv:2404.04340 (2024) (kernels and processors composed of the Lie-Trotter map and its "
+        "adjoint, for splittings into three or more parts)."
+    ),
     "ScipySolveIvp": (
         "P. Virtanen et al., SciPy 1.0, Nat. Methods 17 (2020) 261-272; scipy.integrate.solve_ivp "
         "with the Dormand-Prince RK45 (DormandPrince1980) and Hairer's DOP853 "
