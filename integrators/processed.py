@@ -327,6 +327,91 @@ def processed_word_residual_vector(kernel_plan, processor_plan, n, letters, nyst
     return d if proj is None else proj[n] @ d
 
 
+def rkn_kernel_coefficients(s, free):
+    """(kicks, drifts) of a symmetric velocity-first (BAB) kernel with s force evaluations (s + 1
+    kicks, the last merging with the next step's first; s drifts), from its free coefficients:
+    the first ⌈(s+1)/2⌉ − 1 kicks then the first ⌈s/2⌉ − 1 drifts; the middle ones close the sums
+    (Σ kicks = Σ drifts = 1)."""
+    free = [float(v) for v in free]
+    nk, nd = (s + 2) // 2 - 1, (s + 1) // 2 - 1
+    if len(free) != nk + nd:
+        raise ValueError(f"a BAB kernel with {s} evaluations has {nk + nd} free coefficients; got {len(free)}")
+
+    def close(half, odd):
+        return half + [1 - 2 * sum(half)] + half[::-1] if odd else half + [0.5 - sum(half)] * 2 + half[::-1]
+
+    return tuple(close(free[:nk], (s + 1) % 2 == 1)), tuple(close(free[nk:], s % 2 == 1))
+
+
+#: free coefficients (``rkn_kernel_coefficients``) of the processed RKN kernels: from random starts,
+#: the effective-order conditions solved and the degree-(q+1) effective error minimised (penalised
+#: least squares, then the conditions polished: :func:`derive_rkn`)
+_RKN_FREE = {
+    (4, 4): (0.2556799559334749, -0.4628833031652383, 0.5231249768798069),
+    (5, 6): (0.0806913596677617, -0.051241716365443675, -0.36164967558511607, 0.6369022890943121),
+}
+
+
+def derive_rkn(s, order, free=None, search=False, starts=12, seed=0, weight=1e4):
+    """A symmetric BAB Runge–Kutta–Nyström kernel with ``s`` force evaluations and effective order
+    ``order`` (4 or 6) on the Cartesian form (drift, kick; [B, [B, [B, A]]] = 0).
+
+    Conditions (``effective_residuals(..., nystrom=True)``): Σ kicks = Σ drifts = 1, one at degree 3
+    (the RKN h³ error has two components, one of them [Y, [A, B]]), and for order 6 two more at
+    degree 5; the even degrees vanish by symmetry.  Free coefficients beyond the conditions minimise
+    the effective error at degree order + 1.  From ``free`` (default: the stored optimum) only the
+    conditions are polished (least squares, to round-off); ``search=True`` repeats the search
+    from ``starts`` random starts (minutes).  Returns (kicks, drifts, effective residuals)."""
+    from scipy.optimize import least_squares
+
+    N = order + 1
+
+    def F(x, w):
+        kk, dd = rkn_kernel_coefficients(s, x)
+        plan = two_part_plan_of("kick", "drift", kk, dd)
+        res_vec = _effective_vectors(plan, N)
+        c = np.concatenate(res_vec[:order])
+        return c if w is None else np.concatenate([w * c, res_vec[order]])
+
+    if search:
+        best = None
+        k = len(_RKN_FREE.get((s, order), ())) or ((s + 2) // 2 + (s + 1) // 2 - 2)
+        for t in range(starts):
+            x0 = np.random.default_rng(seed + t).uniform(-0.6, 0.6, k)
+            r0 = least_squares(F, x0, args=(None,), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+            if np.linalg.norm(r0.fun) > 1e-8:
+                continue
+            r = least_squares(F, r0.x, args=(weight,), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+            val = float(np.linalg.norm(F(r.x, 1.0)[-1:]))
+            e = effective_residuals(two_part_plan_of("kick", "drift", *rkn_kernel_coefficients(s, r.x)), N,
+                                    ("drift", "kick"), True)[0][N]
+            if best is None or e < best[0]:
+                best = (e, r.x, val)
+        free = best[1]
+    x = np.asarray(free if free is not None else _RKN_FREE[(s, order)], dtype=float)
+    x = least_squares(F, x, args=(None,), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400).x
+    kk, dd = rkn_kernel_coefficients(s, x)
+    res = effective_residuals(two_part_plan_of("kick", "drift", kk, dd), N, ("drift", "kick"), True)[0]
+    return kk, dd, res
+
+
+def _effective_vectors(plan, N):
+    """Residual vectors by degree of :func:`effective_residuals` (RKN class, letters drift, kick)."""
+    letters = ("drift", "kick")
+    proj, ad = _setup(letters, N, True)
+    Z = _plan_series(plan, letters, N).log()
+    Y = np.ones(2)
+    out = [proj[1] @ (Z[1] - Y)]
+    p = {}
+    for n in range(2, N + 1):
+        r = proj[n] @ _conjugate(p, Z, n).get(n, np.zeros(2**n))
+        B, M, Mp = ad[n]
+        c = -Mp @ r
+        out.append(r + M @ c)
+        p[n - 1] = B @ c
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # Tables
 # --------------------------------------------------------------------------------------------
@@ -393,8 +478,57 @@ LIE_TROTTER_P4 = ProcessedTable(
     units=4,
 )
 
+#: Cartesian form, effective order 4: BAB kernel with 4 force evaluations (``derive_rkn(4, 4)``:
+#: effective residuals ≤ 1.4e-16 at degrees 1–4, RKN effective error 2.33e-4 at degree 5, against
+#: BlanesMoanRKN4's 2.8e-5 with 6 evaluations: per unit of error, 4·(2.3e-4)^{1/4} = 0.49 against
+#: 6·(2.8e-5)^{1/4} = 0.44); processor of 10 alternating kicks/drifts (``fit_processor``, processed
+#: degree-5 residual 2.33e-4: the processor removes all it can)
+PROCESSED_RKN4 = ProcessedTable(
+    "ProcessedRKN4",
+    "rkn",
+    kernel=(0.2556799559334749, -0.4628833031652383, 1.4144066944635267, -0.4628833031652383, 0.2556799559334749),
+    kernel_inner=(0.5231249768798069, -0.023124976879806858, -0.023124976879806858, 0.5231249768798069),
+    processor=(-0.04427184744492173, -0.14884462066380588, -0.1295138591053772, 0.3506753348728024,
+               -0.03044729571942085, -0.5154755300751062, -0.18312627970987652, 0.07465573490757903,
+               0.3873592819795963, 0.2389890809585306),
+    effective_order=4,
+    effective_error=2.3251821399897362e-4,
+    reference="BlanesCasasRos1999",
+    source="processed RKN kernel (Blanes, Casas & Ros 1999's setting); coefficients derived here "
+           "(integrators.processed.derive_rkn(4, 4), fit_processor)",
+    units=4,
+    ladder=(0.8, 0.6, 0.4, 0.2, 0.1),
+)
+
+#: Cartesian form, effective order 6: BAB kernel with 5 force evaluations (``derive_rkn(5, 6)``: the
+#: fewest for effective order 6 among symmetric BAB kernels — 5 conditions; effective residuals
+#: ≤ 4e-16 at degrees 1–6, RKN effective error 7.85e-5 at degree 7, against BlanesMoanRKN6's
+#: 1.1e-6 with 11 evaluations: 5·(7.85e-5)^{1/6} = 1.04 against 11·(1.1e-6)^{1/6} = 1.11);
+#: processor of 12 alternating kicks/drifts (``fit_processor``: processed degree-7 residual 3.0e-4,
+#: the best of the starts tried; the coboundary part left is bounded)
+PROCESSED_RKN6 = ProcessedTable(
+    "ProcessedRKN6",
+    "rkn",
+    kernel=(0.0806913596677617, -0.051241716365443675, 0.47055035669768197, 0.47055035669768197,
+            -0.051241716365443675, 0.0806913596677617),
+    kernel_inner=(-0.36164967558511607, 0.6369022890943121, 0.4494947729816079, 0.6369022890943121,
+                  -0.36164967558511607),
+    processor=(-0.08842894157619072, 0.07208942480532984, 0.1645363655134061, -0.44449823959624923,
+               -0.04963648576387808, 0.2943640893290282, 0.018384822200659946, 0.24733926237904136,
+               -0.1352973020410754, 0.15979228172656706, 0.09044154166707813, -0.3290868186437172),
+    effective_order=6,
+    effective_error=7.847447856132466e-5,
+    reference="BlanesCasasRos1999",
+    source="processed RKN kernel (Blanes, Casas & Ros 1999's setting); coefficients derived here "
+           "(integrators.processed.derive_rkn(5, 6), fit_processor)",
+    units=5,
+    ladder=(1.0, 0.8, 0.5, 0.25, 0.125),
+)
+
+#: the derived tables, measured by validation.benchmarks.processed; none is registered as a method
+#: (none won a target: docs/structure.md, "Not added")
 CHART_TABLES = {t.name: t for t in (LIE_TROTTER_P4,)}
-RKN_TABLES: dict = {}
+RKN_TABLES = {t.name: t for t in (PROCESSED_RKN4, PROCESSED_RKN6)}
 
 
 def run_processed(kern, kernel_plan, processor_plan, y0, h, n_steps, save_every=1):

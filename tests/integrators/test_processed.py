@@ -105,3 +105,36 @@ def test_processed_run_has_the_effective_order():
     raw = _global_errors(P.LIE_TROTTER_P4, hs, processed=False)
     raw_slope = np.polyfit(np.log(hs), np.log(raw), 1)[0]
     assert abs(raw_slope - 2) < 0.35, (raw, raw_slope)
+
+
+@pytest.mark.parametrize("table", list(P.RKN_TABLES.values()), ids=lambda t: t.name)
+def test_rkn_table_has_its_effective_order(table):
+    """On (drift, kick) modulo [B, [B, [B, A]]] (the Cartesian form's RKN class)."""
+    from integrators.order_conditions import plan_residuals_nystrom
+
+    q = table.effective_order
+    res = plan_residuals_nystrom(processed_plan(table.kernel_plan(), table.processor_plan()), q + 1)
+    assert max(res[n] for n in range(1, q + 1)) <= TOL, res
+    assert res[q + 1] > 1e-6, res  # the effective error (≈ 1e-4) is not zero
+    alone = plan_residuals_nystrom(table.kernel_plan(), q)
+    assert alone[3] > 1e-2, alone  # the kernel alone has order 2 (fails if it had order 4 itself)
+
+
+@pytest.mark.parametrize("table", list(P.RKN_TABLES.values()), ids=lambda t: t.name)
+def test_rkn_derivation_reproduces_the_table(table):
+    s, q = table.units, table.effective_order
+    kicks, drifts, res = P.derive_rkn(s, q)
+    np.testing.assert_allclose(kicks, table.kernel, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(drifts, table.kernel_inner, rtol=0, atol=1e-13)
+    assert max(res[n] for n in range(1, q + 1)) <= TOL
+    assert res[q + 1] == pytest.approx(table.effective_error, rel=1e-6)
+
+
+def test_processed_rkn4_has_order_4_in_general():
+    """ProcessedRKN4's conditions hold for free letters too (its degree-3/5 kernel error is processed
+    away without the RKN relation); ProcessedRKN6 keeps order 6 only in the RKN class (general order 4)."""
+    r4 = plan_residuals(processed_plan(P.PROCESSED_RKN4.kernel_plan(), P.PROCESSED_RKN4.processor_plan()), 4)
+    assert max(r4.values()) <= TOL
+    t = P.PROCESSED_RKN6
+    r6 = plan_residuals(processed_plan(t.kernel_plan(), t.processor_plan()), 5)
+    assert max(r6[n] for n in range(1, 5)) <= TOL and r6[5] > 1e-4

@@ -30,7 +30,6 @@ interleaved (round-robin), the median kept.  For each target, the cheapest run t
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
@@ -116,9 +115,12 @@ def measure(problem, repeats=5, t_energy=1e4, t_err=100.0, energy=None, referenc
         dt = every * h
         n = int(round(t_energy / dt)) * every
         st = _states(kern, plan, proc, y0, h, n, every)
-        with np.errstate(all="ignore"):
-            e = np.abs(energy(st) / E0 - 1.0)
-        e_max = float(np.nanmax(e)) if np.all(np.isfinite(e)) else float("inf")
+        try:
+            with np.errstate(all="ignore"):
+                e = np.abs(energy(st) / E0 - 1.0)
+            e_max = float(np.nanmax(e)) if np.all(np.isfinite(e)) else float("inf")
+        except ValueError:  # a chart run that blew up (an axis through zero): the energy has no value
+            e_max = float("inf")
         g = float("nan")
         if ref is not None:
             k = int(round(t_err / dt))
@@ -159,6 +161,32 @@ def winners(rows, key, targets=TARGETS):
     return out
 
 
+def cost_to_reach(rows, key, eps):
+    """Cost per unit time at which one method's runs reach error ``eps``: log–log interpolation
+    between the two runs of its ladder that bracket ``eps`` (the ladder's points are where the runs
+    are; a target between them would otherwise go to whichever method has a point just below it).
+    ``(cost, exact)``: exact False when even the cheapest run is below ``eps`` (its cost is an upper
+    bound); None when no run reaches it."""
+    pts = sorted(((r["cost"], r[key]) for r in rows if np.isfinite(r[key]) and r[key] > 0), key=lambda p: p[0])
+    for i, (c, e) in enumerate(pts):
+        if e <= eps:
+            if i == 0:
+                return c, False
+            c0, e0 = pts[i - 1]
+            if e0 <= eps:
+                return c0, True
+            f = (np.log(eps) - np.log(e0)) / (np.log(e) - np.log(e0))
+            return float(np.exp(np.log(c0) + f * (np.log(c) - np.log(c0)))), True
+    return None
+
+
+def interpolated(rows, key, targets=TARGETS, processed=None):
+    """{target: {method: (cost, exact)}} from :func:`cost_to_reach`."""
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    return {eps: {m: cost_to_reach([r for r in rows if r["method"] == m], key, eps) for m in methods}
+            for eps in targets}
+
+
 def report(title, rows):
     print(f"\n## {title}\n")
     print("| method | h | flows / step | energy max | global max | cost (µs / unit t) | processor flows |")
@@ -177,6 +205,24 @@ def report(title, rows):
             nxt = f"{other['method']} (h = {other['h']:g})" if other else "—"
             ratio = f"{other['cost'] / best['cost']:.2f}" if other else "—"
             print(f"| {eps:g} | {best['method']} (h = {best['h']:g}) | {best['cost']:.3g} | {nxt} | {ratio} |")
+        names = set(P.CHART_TABLES) | set(P.RKN_TABLES)
+        print(f"\nInterpolated along each ladder ({label}, µs / unit t; '≤': the cheapest run is already below "
+              "the target): the best processed and the best other method, and their ratio (> 1: processed "
+              "cheaper)\n")
+        print("| target | best processed | cost | best other | cost | other / processed |\n|---|---|---|---|---|---|")
+        for eps, per in interpolated(rows, key).items():
+            got = {m: v for m, v in per.items() if v is not None}
+            pro = min(((m, v) for m, v in got.items() if m in names), key=lambda z: z[1][0], default=None)
+            oth = min(((m, v) for m, v in got.items() if m not in names), key=lambda z: z[1][0], default=None)
+            if pro is None or oth is None:
+                print(f"| {eps:g} | {pro[0] if pro else '—'} | {f'{pro[1][0]:.3g}' if pro else '—'} | "
+                      f"{oth[0] if oth else '—'} | {f'{oth[1][0]:.3g}' if oth else '—'} | — |")
+                continue
+
+            def fmt(v):
+                return f"{'' if v[1] else '≤ '}{v[0]:.3g}"
+
+            print(f"| {eps:g} | {pro[0]} | {fmt(pro[1])} | {oth[0]} | {fmt(oth[1])} | {oth[1][0] / pro[1][0]:.2f} |")
 
 
 def _exact_row(body, y0, repeats, t_energy):
