@@ -18,11 +18,22 @@ functions below; no published digits were available, see docs/structure.md):
   χ_h = φ^[m]_h ∘ … ∘ φ^[1]_h and its adjoint χ*_h = φ^[1]_h ∘ … ∘ φ^[m]_h: with
   log χ_h = hY + h² E2 + h³ E3 + …, a symmetric composition
   K = χ_{c_s h} ∘ χ*_{c_{s−1} h} ∘ … ∘ χ_{c_2 h} ∘ χ*_{c_1 h} (c_{s+1−i} = c_i) has effective
-  order 4 iff Σc = 1 and Σc³ = 0 — the [Y, E2] term of its h³ error is processed away — against
-  three conditions (and no solution with s ≤ 6 better than the triple jump's structure) for order 4.
-  ``LIE_TROTTER_P4``: s = 8 stages (16 sub-flows per step on three parts, as four Strang steps), the
-  two free coefficients chosen to minimise the effective error at degree 5.
-* **Cartesian form (drift/kick, Runge–Kutta–Nyström class)**: see ``RKN`` tables below.
+  order 4 iff Σc = 1 and Σc³ = 0 — the [Y, E2] term of its h³ error is processed away — where
+  order 4 needs a third condition (that term's coefficient zero).  s = 6 leaves one free coefficient,
+  whose best value (effective error 7.3e-2 at degree 5) lies on the edge of the real solutions;
+  ``LIE_TROTTER_P4`` takes s = 8 (16 sub-flows per step on three parts, as four Strang steps), its
+  two free coefficients minimising the degree-5 effective error (5.8e-3, against 0.52 for Yoshida4).
+* **Cartesian form (drift/kick, Runge–Kutta–Nyström class, [B, [B, [B, A]]] = 0)**: symmetric
+  velocity-first kernels (Blanes, Casas & Ros 1999's setting).  Effective order 4 needs one
+  condition beyond consistency (order 4: two), effective order 6 three (order 6 for RKN: six), so
+  4 force evaluations give effective order 4 with two coefficients free (``PROCESSED_RKN4``) and 5
+  give effective order 6 with one free (``PROCESSED_RKN6``), against 6 and 11 for BlanesMoanRKN4/6.
+
+The processors are of the kernels' form (Lie–Trotter stages; alternating kicks and drifts), fitted
+to the best processor's log through degree q − 1 (:func:`fit_processor`); their cost is paid per
+output, not per step.  None of these is registered as a method: measured against the registered
+splittings they won no target (``python -m validation.benchmarks.processed``; docs/structure.md,
+"Not added").
 
 Both are verified against the ordinary conditions of π K π⁻¹ with free letters
 (``order_conditions.plan_residuals`` on three letters, ``plan_residuals_nystrom`` for the RKN class)

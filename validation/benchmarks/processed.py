@@ -22,9 +22,11 @@ Problems and contenders:
 
 Per method and step h: the largest relative energy error |E/E0 − 1| over t ≤ ``--t-energy`` (saved
 every unit of time, post-processed), the largest global error over t ≤ ``--t-err``, and the cost per
-unit of simulated time of the kernel run alone (no saves; π⁻¹ and π cost one processor plan each per
-output, listed apart), each timing repeated until it lasts ≥ 0.2 s, the repetitions of all runs
-interleaved (round-robin), the median kept.  For each target, the cheapest run that meets it.
+unit of simulated time of a run over t = 100 with an output every unit of time (the processed
+methods' π⁻¹ once and π per output included; their processor's sub-flows are listed), each timing
+repeated until it lasts ≥ 0.2 s, the repetitions of all runs interleaved (round-robin), the median
+kept.  For each target: the cheapest run that meets it, and the cost at which each method's ladder
+reaches it (log–log interpolation), best processed against best other.
 """
 
 from __future__ import annotations
@@ -131,9 +133,10 @@ def measure(problem, repeats=5, t_energy=1e4, t_err=100.0, energy=None, referenc
             g = float(np.max(np.abs(st[: k + 1][ok] - y_ref[idx[ok]]))) if ok.any() else float("nan")
             if not np.isfinite(g):
                 g = float("inf")
-        n_time = max(int(round(100.0 / h)), 1)
-        mi, mf = C.plan_arrays(kern, plan)
-        fn = (lambda mi=mi, mf=mf, h=h, n=n_time: C.run_splitting(kern, mi, mf, y0, h, n, save_every=n))
+        # timed over t = 100 with an output every unit of time (every ``every`` steps), as a user
+        # would run it: the processed methods pay π⁻¹ once and π per output inside the timing
+        n_time = int(round(100.0 / dt)) * every
+        fn = (lambda plan=plan, proc=proc, h=h, n=n_time, every=every: _states(kern, plan, proc, y0, h, n, every))
         timer = Timed(fn, f"{name} h={h:g}")
         timers.append((timer, n_time * h))
         flows = len(plan) - (1 if plan[0][0] == plan[-1][0] else 0)
@@ -167,7 +170,8 @@ def cost_to_reach(rows, key, eps):
     are; a target between them would otherwise go to whichever method has a point just below it).
     ``(cost, exact)``: exact False when even the cheapest run is below ``eps`` (its cost is an upper
     bound); None when no run reaches it."""
-    pts = sorted(((r["cost"], r[key]) for r in rows if np.isfinite(r[key]) and r[key] > 0), key=lambda p: p[0])
+    # an exact zero (method Exact's global error) meets every target
+    pts = sorted(((r["cost"], max(r[key], 1e-300)) for r in rows if np.isfinite(r[key])), key=lambda p: p[0])
     for i, (c, e) in enumerate(pts):
         if e <= eps:
             if i == 0:
