@@ -393,11 +393,10 @@ def derive_rkn(s, order, free=None, search=False, starts=12, seed=0, weight=1e4)
             if np.linalg.norm(r0.fun) > 1e-8:
                 continue
             r = least_squares(F, r0.x, args=(weight,), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-            val = float(np.linalg.norm(F(r.x, 1.0)[-1:]))
             e = effective_residuals(two_part_plan_of("kick", "drift", *rkn_kernel_coefficients(s, r.x)), N,
                                     ("drift", "kick"), True)[0][N]
             if best is None or e < best[0]:
-                best = (e, r.x, val)
+                best = (e, r.x)
         free = best[1]
     x = np.asarray(free if free is not None else _RKN_FREE[(s, order)], dtype=float)
     x = least_squares(F, x, args=(None,), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400).x
@@ -442,8 +441,8 @@ class ProcessedTable:
     kernel: tuple
     processor: tuple
     effective_order: int
-    #: the effective error (2-norm of the degree-(q+1) residual no processor removes, three letters /
-    #: RKN class) and the processed plan's degree-(q+1) residual with this processor, same norm
+    #: the effective error: 2-norm of the degree-(q+1) residual that no processor removes (three free
+    #: letters, or the RKN class), from ``effective_residuals``
     effective_error: float
     reference: str
     source: str

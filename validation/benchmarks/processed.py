@@ -190,7 +190,7 @@ def cost_to_reach(rows, key, eps):
     return None
 
 
-def interpolated(rows, key, targets=TARGETS, processed=None):
+def interpolated(rows, key, targets=TARGETS):
     """{target: {method: (cost, exact)}} from :func:`cost_to_reach`."""
     methods = list(dict.fromkeys(r["method"] for r in rows))
     return {eps: {m: cost_to_reach([r for r in rows if r["method"] == m], key, eps) for m in methods}
