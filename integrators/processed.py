@@ -266,7 +266,7 @@ def derive_lie_trotter_p4(free=_LT_P4_FREE, search=False, starts=16, seed=100):
     Conditions (three free letters, ``effective_residuals``): Σ_{i≤8} c_i = 1 (consistency) and
     Σ c_i³ = 0 (the E3 term of h³; its [Y, E2] term is a commutator with Y and is processed away);
     the even degrees vanish by symmetry.  Two coefficients are free: ``free`` = (c_1, c_2), and c_3,
-    c_4 solve the two conditions (Newton, to round-off).  ``search=True`` first minimises the
+    c_4 solve the two conditions (in closed form: a quadratic).  ``search=True`` first minimises the
     degree-5 effective error over (c_1, c_2) (scipy SLSQP from ``starts`` random starts; a few
     minutes).  Returns ``(c, residuals)``: the 8 coefficients (first stage, a χ*, applied first) and
     ``effective_residuals`` by degree (1..5) on three letters.
@@ -515,7 +515,8 @@ PROCESSED_RKN4 = ProcessedTable(
 #: ≤ 4e-16 at degrees 1–6, RKN effective error 7.85e-5 at degree 7, against BlanesMoanRKN6's
 #: 1.1e-6 with 11 evaluations: 5·(7.85e-5)^{1/6} = 1.04 against 11·(1.1e-6)^{1/6} = 1.11);
 #: processor of 12 alternating kicks/drifts (``fit_processor``: processed degree-7 residual 3.0e-4,
-#: the best of the starts tried; the coboundary part left is bounded)
+#: the best of the starts tried — 14 entries gave 2.9e-4; what is left above 7.85e-5 is a coboundary,
+#: a bounded error)
 PROCESSED_RKN6 = ProcessedTable(
     "ProcessedRKN6",
     "rkn",
