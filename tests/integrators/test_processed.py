@@ -138,3 +138,32 @@ def test_processed_rkn4_has_order_4_in_general():
     t = P.PROCESSED_RKN6
     r6 = plan_residuals(processed_plan(t.kernel_plan(), t.processor_plan()), 5)
     assert max(r6[n] for n in range(1, 5)) <= TOL and r6[5] > 1e-4
+
+
+def test_processed_rkn_runs_have_their_effective_order():
+    """Harmonic + polytrope ellipsoid on the Cartesian form (nonlinear), t = 8, h = 0.4 … 0.05, against
+    BlanesMoanRKN6 at h = 0.005 (its error, ~C·0.005⁶ ≈ 1e-14·C, is far below the smallest error
+    here, 2e-9 for ProcessedRKN6 and 2e-7 for ProcessedRKN4).  |slope − q| < 0.35: the convergence
+    harness's tolerance (STYLE.md); measured 4.21 and 6.02."""
+    from integrators import compiled as C
+    from validation import cases
+    from validation.study.tasks import case_model, case_state0
+
+    c = cases.get("riemann_harmonic_polytrope")
+    model = case_model(c)
+    y0 = model.to_cartesian_flat(case_state0(c))
+    kern = model.cartesian_kernels
+    t_end = 8.0
+    ref_m = itg.METHODS["BlanesMoanRKN6"]
+    mi, mf = C.plan_arrays(kern, ref_m.plan(*ref_m.table.cartesian_groups))
+    n_ref = int(round(t_end / 0.005))
+    ref = C.run_splitting(kern, mi, mf, y0, 0.005, n_ref, save_every=n_ref).states[-1]
+    hs = np.array([0.4, 0.2, 0.1, 0.05])
+    for table in P.RKN_TABLES.values():
+        err = []
+        for h in hs:
+            n = int(round(t_end / h))
+            y = P.run_processed(kern, table.kernel_plan(), table.processor_plan(), y0, h, n, save_every=n)[-1]
+            err.append(float(np.max(np.abs(y - ref))))
+        slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+        assert abs(slope - table.effective_order) < 0.35, (table.name, err, slope)
