@@ -54,9 +54,10 @@ from .plans import merge_plan
 # --------------------------------------------------------------------------------------------
 # Graded truncated series in the free associative algebra, one array per degree
 # --------------------------------------------------------------------------------------------
-# order_conditions.FreeSeries (a dict of words) is the readable one, used to *check* the
-# coefficients; this array form (word index in base n_letters, one array per degree) is ~20× faster
-# and is what the optimisations below evaluate thousands of times.  The two agree to round-off
+# The engine of the derivation (the searches evaluate it thousands of times): word index in base
+# n_letters, one array per degree.  The derived coefficients are then checked by a different
+# algorithm, order_conditions.FreeSeries (a dict of words, letters of any degree), which checks every
+# registered method's coefficients: an independent answer, not a second copy kept as a reference
 # (tests/integrators/test_processed.py).
 
 
