@@ -170,6 +170,9 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--h", type=float, default=0.01, help="Strang's step (default 0.01)")
     ap.add_argument("--tols", default="1e-6,1e-10", help="heyoka tolerances (comma-separated)")
+    ap.add_argument("--also", default=None,
+                    help="more liegauge contenders, METHOD:h,… (default for --system riemann: the Cartesian-form "
+                         "methods McLachlan2:0.01,BlanesMoanRKN4:0.05; none for the rigid body)")
     ap.add_argument("--per-step", action="store_true", help="one-core costs per trajectory-step (see above)")
     ap.add_argument("--system", default="rigid", choices=("rigid", "riemann"),
                     help="rigid bodies or harmonic Riemann ellipsoids (validation.benchmarks.run's systems)")
@@ -201,6 +204,21 @@ def main(argv=None):
         return sol.y_final
 
     contenders = [(f"liegauge Strang h = {args.h:g}, {numba.get_num_threads()} threads", strang)]
+    also = args.also if args.also is not None else ("" if rigid else "McLachlan2:0.01,BlanesMoanRKN4:0.05")
+    for item in filter(None, also.split(",")):
+        meth, h_m = item.split(":")
+
+        def other(meth=meth, h_m=float(h_m)):
+            sol = itg.solve(body, Y, T, h=h_m, method=meth, save_every=10**9)
+            if sol.status != "success":
+                raise RuntimeError(f"the {meth} ensemble run did not reach t_end: {sol.message}")
+            return sol.y_final
+
+        # on an ellipsoid the two-part methods run on the Cartesian form m ξ̈ = −∂V/∂ξ (no chart
+        # singularity); with the harmonic potential that form is linear, which favours them
+        two_part = itg.get_method(meth).kind in ("two-part-splitting", "cartesian-splitting")
+        where = ", Cartesian form" if not rigid and two_part else ""
+        contenders.append((f"liegauge {meth} h = {float(h_m):g}{where}", other))
     for tol in (float(x) for x in args.tols.split(",")):
         ta = hy.taylor_adaptive(eqs, np.array(y0, dtype=float), tol=tol)
 
