@@ -720,14 +720,16 @@ def _energy_check_template(y, params, eref, ginfo, b):
 # no SVML with llvmlite's wheels), so the gain is instruction-level, not SIMD.  On one core
 # (validation/benchmarks/ensembles.py --per-step) the rigid body's member-step falls from 1.2x to
 # ~0.75x the single-trajectory step.  The walk is _walk_splitting_template's, with each member's
-# guard, NaN test, energy test and saves applied per lane; a failed lane drops out (live[w]) and
-# keeps the state at which it stopped, as a failed single walk does.
+# NaN test, energy test and saves applied per lane; a failed lane drops out (live[w]) and keeps the
+# state at which it stopped, as a failed single walk does.  Kernel sets with a chart monitor are
+# never tiled (lanes_for), so this walk has no chart guard (``guard[0]`` is 0 here).
 def _walk_splitting_lanes_template(mi, mf, T, live, params, st_n, st_h, st_hl, st_save, g_from, g_to,
                                    save_every, save_last, write, merge, guard, out, isave, prev, ginfo, eref, b0,
                                    fail, code):
     """Walk the plan over grid steps g_from+1 .. g_to for the tile T (lanes, n): row w is member
-    b0 + w, walked while live[w]; per lane, on return, fail[w]/code[w]/isave[w]/prev[w] are what
-    ``_walk_splitting_template`` returns for that member (fail −1: it did not fail)."""
+    b0 + w, walked while live[w]; per lane, on return, fail[w]/code[w]/isave[w] are what
+    ``_walk_splitting_template`` returns for that member (fail −1: it did not fail; ``prev``, the
+    chart guard's gap history, is passed through: no chart guard here, see ``lanes_for``)."""
     m = mi.shape[0]
     nw, n = T.shape
     c_first = mf[0]
@@ -752,18 +754,6 @@ def _walk_splitting_lanes_template(mi, mf, T, live, params, st_n, st_h, st_hl, s
         stop = min(k_last + 1, k + (g_to - g))
         for kk in range(k, stop):
             hk = h_s if kk < k_last else h_l
-            if guard[0] > 0.0:
-                for w in range(nw):
-                    if live[w]:
-                        st, pw = _chart_check(T[w], params, hk, prev[w], guard, ginfo, b0 + w)
-                        prev[w] = pw
-                        if st != 0:
-                            fail[w] = g + 1
-                            code[w] = st
-                            live[w] = False
-                            alive -= 1
-                if alive == 0:
-                    return
             g += 1
             save = write and (g == nxt or (kk == k_last and keep_end) or (save_last and g == g_to))
             if g == nxt:
@@ -886,8 +876,10 @@ ENSEMBLE_UNROLL_WORK = 2 * 10**7
 
 
 def lanes_for(kern):
-    """The rows of an ensemble tile for the kernel set ``kern`` (see ``_walk_splitting_lanes_template``)."""
-    return 8 if kern.n_state <= 16 else 1
+    """The rows of an ensemble tile for the kernel set ``kern`` (see ``_walk_splitting_lanes_template``):
+    8 for states of at most 16 numbers without a chart monitor (the rigid body), else 1 (one member at
+    a time: the ellipsoids' larger states gained nothing from tiles, and the tiled walk has no chart guard)."""
+    return 8 if kern.n_state <= 16 and not kern.has_chart_monitor else 1
 
 
 _WALKS = {"splitting": _walk_splitting_template, "rkmk": _walk_rkmk_template,
@@ -1133,7 +1125,8 @@ def _run_equal(kern, walk, mi, mf, y0, h, n_steps, save_every, merge, n_threads,
 class _threads:
     """Run with ``n`` numba threads (None: leave the setting alone), restoring it afterwards.
 
-    The batch is handed out in chunks of ``CHUNK`` trajectories on demand instead of one equal
+    The batch is handed out in chunks of ``CHUNK`` work items (trajectories, or tiles of
+    ``lanes_for`` trajectories) on demand instead of one equal
     share per thread (numba's default): on a shared machine one thread may run slower than the
     other, and with equal shares the run waits for the slowest one.
     """

@@ -3,10 +3,11 @@
 
 A tile advances ``lanes_for(kern)`` members one sub-flow at a time, calling the same kernel as the
 single-trajectory walk on each row, with each member's NaN test, energy bound and saves applied per
-lane.  So every member of a tiled ensemble must come out as the same member run alone: the same
-saved states (to round-off: the unrolled single walk and the tile may contract a multiply-add
-differently, RUN_RTOL as in test_compiled.py), the same failing step and code, and a failed member
-must keep the state at which it stopped while the others go on.
+lane.  So every member of a tiled ensemble must come out bit for bit as the same member run alone
+(the same kernel calls with the same arguments in the same order; numba contracts no multiply-adds
+without fastmath): the same saved states, the same failing step and code, and a failed member must
+keep the state at which it stopped while the others go on.  Exact equality matters: a tile that did
+not merge the end sub-flows of consecutive steps would differ by only ~4e-15 relative.
 """
 
 from __future__ import annotations
@@ -20,12 +21,24 @@ from integrators.plans import strang_plan
 from liegauge.kernels import kernels_for
 from validation.benchmarks.run import ensemble, riemann_system, rigid_system
 
-#: a Strang run of the rigid body accumulates ~1 ulp per step of phase round-off (see test_compiled.py)
+#: solve()'s numpy path against the compiled one: numpy's SIMD sin/cos and matmul round differently,
+#: ~1 ulp per step of phase round-off on the rigid body (see test_compiled.py)
 RUN_RTOL = 2e-12
 
 
-def _driver_name(kern, plan):
-    return C.executor(kern, "splitting", True, plan).py_func.__name__
+@pytest.fixture
+def drivers(monkeypatch):
+    """The names of the compiled drivers that ran (integrators.compiled.executor's picks), in order."""
+    ran = []
+    pick = C.executor
+
+    def recording(kern, walk, parallel, plan=None):
+        ex = pick(kern, walk, parallel, plan)
+        ran.append((ex.py_func.__name__, plan is not None))
+        return ex
+
+    monkeypatch.setattr(C, "executor", recording)
+    return ran
 
 
 def _single(kern, parts, coeffs, y, h, n, every, eref=None, guard=C._NO_GUARD):
@@ -44,25 +57,25 @@ def _single(kern, parts, coeffs, y, h, n, every, eref=None, guard=C._NO_GUARD):
     return np.stack(outs, axis=1), np.array(fails), np.array(codes), np.stack(lasts)
 
 
-@pytest.mark.parametrize("unrolled", [False, True], ids=["plan-arrays", "unrolled-plan"])
-@pytest.mark.parametrize("method", ["Strang", "KahanLi8"])
-def test_a_tiled_ensemble_equals_its_members_run_alone(method, unrolled, monkeypatch):
+@pytest.mark.parametrize("method,unrolled", [("Strang", False), ("Strang", True), ("Yoshida4", True),
+                                             ("KahanLi8", False)])
+def test_a_tiled_ensemble_equals_its_members_run_alone(method, unrolled, monkeypatch, drivers):
     body, y0 = rigid_system()
     kern = kernels_for(body)
     assert C.lanes_for(kern) > 1  # the rigid body's 12 numbers are walked in tiles
     Y = ensemble(body, y0, 13, np.random.default_rng(5))  # 13: one full tile of 8 and a part-filled one
     plan = itg.get_method(method).plan(body.splitting)
     parts, coeffs = C.plan_arrays(kern, plan)
+    if unrolled:  # short enough to unroll (KahanLi8's 69 entries are not: it always walks the arrays)
+        assert C.plan_key("splitting", parts, coeffs) is not None
     monkeypatch.setattr(C, "ENSEMBLE_UNROLL_WORK", 0 if unrolled else 10**18)
     h, n, every = 0.05, 61, 7
     run = C.run_splitting(kern, parts, coeffs, Y, h, n, save_every=every)
-    key = C.plan_key("splitting", parts, coeffs) if unrolled else None
-    assert _driver_name(kern, key).startswith("_drive_lanes_template")
+    assert drivers == [("_drive_lanes_template", unrolled)]
     want, fail, code, last = _single(kern, parts, coeffs, Y, h, n, every)
     assert np.all(run.fail_step == -1) and np.all(fail == -1)
-    scale = np.max(np.abs(want))
-    assert np.max(np.abs(run.states.transpose(1, 0, 2) - want)) <= RUN_RTOL * scale
-    assert np.max(np.abs(run.last - last)) <= RUN_RTOL * scale
+    np.testing.assert_array_equal(run.states.transpose(1, 0, 2), want)
+    np.testing.assert_array_equal(run.last, last)
     assert np.max(np.abs(run.states[:, -1] - Y)) > 1e-2  # the members moved: the comparison can fail
 
 
@@ -93,15 +106,12 @@ def test_a_failed_lane_stops_alone_and_keeps_its_state():
     assert np.all(fail[others] == -1)
     np.testing.assert_array_equal(fail, wfail)
     np.testing.assert_array_equal(code, wcode)
-    ok = np.isfinite(want)
-    np.testing.assert_array_equal(np.isfinite(out), ok)  # NaN after each member's failure, in the same slots
-    assert np.max(np.abs(out[ok] - want[ok])) <= RUN_RTOL * np.max(np.abs(want[ok]))
-    fin = np.isfinite(wlast)
-    np.testing.assert_array_equal(np.isfinite(last), fin)
-    assert np.max(np.abs(last[fin] - wlast[fin])) <= RUN_RTOL
+    assert np.isnan(out[1:, 3]).all() and np.isfinite(out[:, others]).all()  # NaN after each failure
+    np.testing.assert_array_equal(out, want)  # (NaN slots compare equal)
+    np.testing.assert_array_equal(last, wlast)
 
 
-def test_solve_stops_a_tiled_ensemble_at_its_first_failure_like_numpy():
+def test_solve_stops_a_tiled_ensemble_at_its_first_failure_like_numpy(drivers):
     """solve()'s semantics on the tiled path: the whole ensemble stops at the earliest failing
     step, y_final is every member at the last good step, with numpy's status and words.  Member 6
     (|L| × 1.5) breaks a tight energy bound first: Strang's energy error at h = 0.05 grows to
@@ -113,6 +123,7 @@ def test_solve_stops_a_tiled_ensemble_at_its_first_failure_like_numpy():
     ref = itg.solve(body, Y, compiled=False, **kwargs)
     sol = itg.solve(body, Y, **kwargs)
     assert "fast_path" in sol.stats and "fast_path" not in ref.stats
+    assert drivers and all(name == "_drive_lanes_template" for name, _ in drivers)  # the run and its re-run
     assert str(ref.status) == "diverged" and "member 6" in ref.message and ref.stats["steps"] == 18
     assert sol.status is ref.status and sol.message == ref.message
     assert sol.stats["steps"] == ref.stats["steps"]
@@ -122,9 +133,9 @@ def test_solve_stops_a_tiled_ensemble_at_its_first_failure_like_numpy():
     assert np.max(np.abs(sol.y_final - ref.y_final)) <= RUN_RTOL * scale
 
 
-def test_ellipsoid_ensembles_walk_the_unrolled_plan_one_member_at_a_time(monkeypatch):
-    """States of 24+ numbers gain nothing from tiles (measured: 1.38x against 1.21x the single
-    step on the plan arrays); a long ensemble run gets the unrolled plan instead."""
+def test_ellipsoid_ensembles_walk_the_unrolled_plan_one_member_at_a_time(monkeypatch, drivers):
+    """States of 24+ numbers (with a chart monitor) are not tiled (docs/structure.md: tiles were
+    slower in trials); a long ensemble run gets the unrolled plan instead."""
     model, y0 = riemann_system()
     kern = kernels_for(model)
     assert C.lanes_for(kern) == 1
@@ -132,7 +143,7 @@ def test_ellipsoid_ensembles_walk_the_unrolled_plan_one_member_at_a_time(monkeyp
     parts, coeffs = C.plan_arrays(kern, strang_plan(model.splitting))
     monkeypatch.setattr(C, "ENSEMBLE_UNROLL_WORK", 0)
     run = C.run_splitting(kern, parts, coeffs, Y, 0.01, 50, save_every=10)
-    assert _driver_name(kern, C.plan_key("splitting", parts, coeffs)).startswith("_drive_template")
+    assert drivers == [("_drive_template", True)]
     want, *_ = _single(kern, parts, coeffs, Y, 0.01, 50, 10)
-    assert np.max(np.abs(run.states.transpose(1, 0, 2) - want)) <= RUN_RTOL * np.max(np.abs(want))
+    np.testing.assert_array_equal(run.states.transpose(1, 0, 2), want)
     assert np.max(np.abs(run.states[:, -1] - Y)) > 1e-3
