@@ -621,11 +621,9 @@ def _drive_lanes_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limi
         isv = np.zeros(_LANES, dtype=np.int64)
         fl = np.full(_LANES, -1, dtype=np.int64)
         cd = np.zeros(_LANES, dtype=np.int64)
-        pv = np.full(_LANES, -1.0)
         for w in range(min(_LANES, nb - b0)):
             b = b0 + w
             live[w] = True
-            pv[w] = gprev[b]
             for q in range(n):
                 T[w, q] = y0[b, q]
             if save0:
@@ -633,7 +631,7 @@ def _drive_lanes_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limi
                     out[0, b, q] = y0[b, q]
                 isv[w] = 1
         _WALK_LANES(mi, mf, T, live, params, st_n, st_h, st_hl, st_save, 0, n_limit, save_every, save_last, True,
-                    merge, guard, out, isv, pv, ginfo, eref, b0, fl, cd)
+                    merge, guard, out, isv, ginfo, eref, b0, fl, cd)
         for w in range(min(_LANES, nb - b0)):
             b = b0 + w
             for r in range(isv[w], n_save):
@@ -642,8 +640,7 @@ def _drive_lanes_template(mi, mf, y0, params, st_n, st_h, st_hl, st_save, n_limi
             for q in range(n):
                 last[b, q] = T[w, q]
             fail[b] = fl[w]
-            code[b] = cd[w]
-            gprev[b] = pv[w]
+            code[b] = cd[w]  # (gprev stays as given: tiled kernel sets have no chart guard, see lanes_for)
     return _FINISH(mi, mf, y0, params, st_n, st_h, st_hl, st_save, save_every, save0, merge, fixup, out, fail,
                    last, ginfo, eref)
 
@@ -724,12 +721,12 @@ def _energy_check_template(y, params, eref, ginfo, b):
 # state at which it stopped, as a failed single walk does.  Kernel sets with a chart monitor are
 # never tiled (lanes_for), so this walk has no chart guard (``guard[0]`` is 0 here).
 def _walk_splitting_lanes_template(mi, mf, T, live, params, st_n, st_h, st_hl, st_save, g_from, g_to,
-                                   save_every, save_last, write, merge, guard, out, isave, prev, ginfo, eref, b0,
+                                   save_every, save_last, write, merge, guard, out, isave, ginfo, eref, b0,
                                    fail, code):
     """Walk the plan over grid steps g_from+1 .. g_to for the tile T (lanes, n): row w is member
     b0 + w, walked while live[w]; per lane, on return, fail[w]/code[w]/isave[w] are what
-    ``_walk_splitting_template`` returns for that member (fail −1: it did not fail; ``prev``, the
-    chart guard's gap history, is passed through: no chart guard here, see ``lanes_for``)."""
+    ``_walk_splitting_template`` returns for that member (fail −1: it did not fail; no chart guard
+    here, see ``lanes_for``)."""
     m = mi.shape[0]
     nw, n = T.shape
     c_first = mf[0]
@@ -789,7 +786,6 @@ def _walk_splitting_lanes_template(mi, mf, T, live, params, st_n, st_h, st_hl, s
                 return
         s += 1
         k = 0
-
 
 
 def _lanes_entry_template(p, T, live, tau, params):

@@ -25,6 +25,8 @@ from functools import cache
 
 import numpy as np
 
+from .plans import inverse_plan
+
 # --------------------------------------------------------------------------------------------
 # Rooted trees and elementary weights (Runge–Kutta)
 # --------------------------------------------------------------------------------------------
@@ -296,5 +298,4 @@ def processed_plan(kernel, processor):
     every fraction negated (exact flows: φ_{−c} ∘ φ_c = id).  Its order conditions are the
     processed method's (Blanes, Casas & Ros, SIAM J. Sci. Comput. 21 (1999) 711): the kernel K
     needs only its *effective* order, n steps being π K^n π⁻¹."""
-    inverse = tuple((p, -c) for p, c in reversed(tuple(processor)))
-    return inverse + tuple(kernel) + tuple(processor)
+    return inverse_plan(processor) + tuple(kernel) + tuple(processor)

@@ -18,6 +18,22 @@ def merge_plan(plan):
     return tuple(out)
 
 
+def alternating(a, b, first="A", second="B"):
+    """``((first, a_1), (second, b_1), (first, a_2), …)``: a two-part sequence, ``a`` one entry
+    longer than ``b`` (not merged; ``splitting.TwoPartTable.sequence``)."""
+    seq = []
+    for i, ai in enumerate(a):
+        seq.append((first, float(ai)))
+        if i < len(b):
+            seq.append((second, float(b[i])))
+    return tuple(seq)
+
+
+def inverse_plan(plan):
+    """The inverse of a plan of exact flows: reversed, every fraction negated (φ_{−c} ∘ φ_c = id)."""
+    return tuple((p, -c) for p, c in reversed(tuple(plan)))
+
+
 def trotter_plan(parts):
     return tuple((p, 1.0) for p in parts)
 

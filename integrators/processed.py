@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .order_conditions import _ideal_basis, _nystrom_relation, processed_plan
-from .plans import merge_plan
+from .plans import alternating, inverse_plan, merge_plan
 
 # --------------------------------------------------------------------------------------------
 # Graded truncated series in the free associative algebra, one array per degree
@@ -238,18 +238,8 @@ def lie_trotter_plan(parts, coeffs):
 
 
 def two_part_plan_of(outer_name, inner_name, outer, inner):
-    """``e^{o_1 h O} e^{i_1 h I} e^{o_2 h O} …`` (``outer`` one coefficient longer than ``inner``)."""
-    plan = []
-    for k, c in enumerate(outer):
-        plan.append((outer_name, float(c)))
-        if k < len(inner):
-            plan.append((inner_name, float(inner[k])))
-    return merge_plan(plan)
-
-
-def inverse_plan(plan):
-    """π⁻¹ of exact flows: the reversed plan with every fraction negated."""
-    return tuple((p, -c) for p, c in reversed(tuple(plan)))
+    """``e^{o_1 h O} e^{i_1 h I} e^{o_2 h O} …`` (``outer`` one coefficient longer than ``inner``), merged."""
+    return merge_plan(alternating(outer, inner, outer_name, inner_name))
 
 
 # --------------------------------------------------------------------------------------------

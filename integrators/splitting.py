@@ -29,6 +29,7 @@ import numpy as np
 from ._base import Method, MethodNotApplicable, Stepper
 from .cartesian import CARTESIAN_PARTS, CartesianPlanStepper, check_cartesian
 from .plans import (  # noqa: F401 (re-export)
+    alternating,
     compose_plan,
     merge_plan,
     nested_plan,
@@ -194,12 +195,7 @@ class TwoPartTable:
         return sum(1 for x in self.b if x != 0.0)
 
     def sequence(self):
-        seq = []
-        for i, ai in enumerate(self.a):
-            seq.append(("A", ai))
-            if i < len(self.b):
-                seq.append(("B", self.b[i]))
-        return tuple(seq)
+        return alternating(self.a, self.b)
 
 
 #: Blanes & Moan (2002), S4 (s = 6, order 4): a4 = 1 − 2(a1 + a2 + a3), b3 = ½ − (b1 + b2)

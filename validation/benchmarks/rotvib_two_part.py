@@ -32,6 +32,7 @@ import statistics
 import numpy as np
 
 from validation.benchmarks.exact_rigid import Timed  # the one batch timer of the benchmarks
+from validation.analysis import pareto_front
 
 COMMAND = "python -m validation.benchmarks.rotvib_two_part"
 FIVE_PART = ("Strang", "Yoshida4", "McLachlan4", "KahanLi6", "KahanLi8")
@@ -56,14 +57,9 @@ def system():
 
 
 def pareto(points, key):
-    """The points not dominated in (cost, key) (cheaper and at most as large an error)."""
-    pts = sorted(points, key=lambda p: (p["cost"], p[key]))
-    front, best = [], np.inf
-    for p in pts:
-        if p[key] < best:
-            front.append(p)
-            best = p[key]
-    return front
+    """The points not dominated in (cost, key) (``validation.analysis.pareto_front``), by cost."""
+    idx = pareto_front([p["cost"] for p in points], [p[key] for p in points])
+    return [points[i] for i in idx]
 
 
 def main(argv=None):
